@@ -1,0 +1,5 @@
+import sys
+
+from vpf_sym.cli import main
+
+sys.exit(main())
