@@ -26,7 +26,7 @@ def as_vector(name: str, value, n: int | None = None) -> np.ndarray:
 
 
 def as_points(name: str, value, dim: int) -> np.ndarray:
-    """Return ``value`` as a finite ``(m, dim)`` float array (a single point ``(dim,)`` becomes m=1).
+    """Return ``value`` as a finite ``(m, dim)`` float array; one point ``(dim,)`` gives m=1.
 
     Raises:
         InputError: wrong shape or non-finite entries.
