@@ -1,7 +1,7 @@
 """The ``vpf`` command: a thin shell over the library.
 
 Each subcommand lives in its own module ``vpf_sym/cli/<name>.py`` exposing
-``add_parser(subparsers)`` (which sets ``func`` on its parser via ``set_defaults``) and a
+``add_parser(subparsers)`` (which sets ``run`` on its parser via ``set_defaults``) and a
 ``run(args) -> int``. Heavy imports happen inside ``run``. Exit codes: 0 success, 1 a check
 failed, 2 bad input (one line on stderr, no traceback).
 """
