@@ -1,0 +1,251 @@
+"""Benchmark of vpf_sym.bem against bempp-cl (3-D) and panel-bie (2-D); prints Markdown tables.
+
+Run: ``python benchmarks/bench_bem.py [--quick] [--no-peers]``. Peers are optional
+(``pip install bempp-cl panel-bie``) and skipped when absent. bempp-cl's numba compilation (~50 s
+in a fresh process) is excluded by a warm-up solve on the smallest mesh.
+
+Problems (issue 3): 3-D shell 1 < r < 2 with ``u = 1/|x - x0| + x1 x2``, ``x0 = (0.3, 0.2, 0.1)``,
+Dirichlet data on the same flat-triangle icospheres for both codes; 2-D annulus 1 < r < 2 with
+``Re z^3``; evaluation speed with 1,000 boundary elements and 10,000 interior points; N-D shells.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+
+import numpy as np
+
+from vpf_sym import bem
+
+X0 = np.array([0.3, 0.2, 0.1])
+
+
+def shell_u(p: np.ndarray) -> np.ndarray:
+    return 1 / np.linalg.norm(p - X0, axis=1) + p[:, 0] * p[:, 1]
+
+
+def z3(p: np.ndarray) -> np.ndarray:
+    return p[:, 0] ** 3 - 3 * p[:, 0] * p[:, 1] ** 2
+
+
+def shell_points(dim: int, m: int, lo: float, hi: float, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    u = rng.normal(size=(m, dim))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    return u * rng.uniform(lo, hi, m)[:, None]
+
+
+def _rel(v: np.ndarray, exact: np.ndarray) -> float:
+    return float(np.abs(v - exact).max() / np.abs(exact).max())
+
+
+def vpf_shell(freq: int, points: np.ndarray) -> dict:
+    t0 = time.perf_counter()
+    dom = bem.Domain(
+        outer=bem.sphere([0, 0, 0], 2.0, freq), holes=[bem.sphere([0, 0, 0], 1.0, freq)]
+    )
+    sol = bem.solve(dom, dirichlet=shell_u)
+    t1 = time.perf_counter()
+    v = sol.potential(points)
+    t2 = time.perf_counter()
+    return {"elements": dom.size, "unknowns": dom.size, "setup": t1 - t0, "eval": t2 - t1,
+            "error": _rel(v, shell_u(points))}  # fmt: skip
+
+
+def _bempp_data(bpp):
+    @bpp.real_callable
+    def data(x, n, domain_index, result):
+        r = np.sqrt((x[0] - 0.3) ** 2 + (x[1] - 0.2) ** 2 + (x[2] - 0.1) ** 2)
+        result[0] = 1 / r + x[0] * x[1]
+
+    return data
+
+
+def bempp_shell(freq: int, points: np.ndarray) -> dict | None:
+    """bempp-cl, P1 Dirichlet / P0 Neumann Galerkin, on the same meshes (hole faces reversed)."""
+    try:
+        import bempp_cl.api as bpp
+    except ImportError:
+        return None
+    outer = bem.sphere([0, 0, 0], 2.0, freq)
+    hole = bem.sphere([0, 0, 0], 1.0, freq)
+    verts = np.concatenate([outer.vertices, hole.vertices])
+    faces = np.concatenate([outer.elements, hole.elements[:, ::-1] + len(outer.vertices)])
+    t0 = time.perf_counter()
+    grid = bpp.Grid(verts.T, faces.T)
+    p1 = bpp.function_space(grid, "P", 1)
+    dp0 = bpp.function_space(grid, "DP", 0)
+    ident = bpp.operators.boundary.sparse.identity(p1, p1, dp0)
+    dlp = bpp.operators.boundary.laplace.double_layer(p1, p1, dp0)
+    slp = bpp.operators.boundary.laplace.single_layer(dp0, p1, dp0)
+    g = bpp.GridFunction(p1, fun=_bempp_data(bpp))
+    rhs = (0.5 * ident + dlp) * g
+    phi, _ = bpp.linalg.gmres(slp, rhs, tol=1e-8)
+    t1 = time.perf_counter()
+    v = (bpp.operators.potential.laplace.single_layer(dp0, points.T) * phi
+         - bpp.operators.potential.laplace.double_layer(p1, points.T) * g).ravel()  # fmt: skip
+    t2 = time.perf_counter()
+    return {"elements": len(faces), "unknowns": p1.global_dof_count + dp0.global_dof_count,
+            "setup": t1 - t0, "eval": t2 - t1, "error": _rel(v, shell_u(points))}  # fmt: skip
+
+
+def vpf_annulus(n: int, points: np.ndarray) -> dict:
+    t0 = time.perf_counter()
+    dom = bem.Domain(outer=bem.sphere([0, 0], 2.0, n), holes=[bem.sphere([0, 0], 1.0, n)])
+    sol = bem.solve(dom, dirichlet=z3)
+    t1 = time.perf_counter()
+    v = sol.potential(points)
+    t2 = time.perf_counter()
+    return {"unknowns": dom.size, "setup": t1 - t0, "eval": t2 - t1, "error": _rel(v, z3(points))}
+
+
+class _Curves:
+    """Both circles as one panel-bie geometry (normals out of the annulus)."""
+
+    def __init__(self, n: int):
+        t = 2 * np.pi * np.arange(n) / n
+        u = np.stack([np.cos(t), np.sin(t)], axis=1)
+        self.points = np.concatenate([2 * u, u])
+        self.normals = np.concatenate([u, -u])
+        self.weights = np.concatenate([np.full(n, 4 * np.pi / n), np.full(n, 2 * np.pi / n)])
+        # their diagonal is kappa / (4 pi) with kernel (x - y).n / (2 pi r^2): kappa = nu.x"/|x'|^2
+        self.curvature = np.concatenate([np.full(n, -0.5), np.full(n, 1.0)])
+
+
+def panel_bie_annulus(n: int, points: np.ndarray) -> dict | None:
+    """panel-bie's double-layer Nystrom operator on both circles (Re z^3 is a double layer).
+
+    On a doubly connected domain ``-1/2 I + K`` has the null vector "1 on the hole"; the standard
+    rank-one completion (add ``1_hole w_hole^T``) makes it invertible without changing V.
+    """
+    try:
+        from panel_bie import DoubleLayerLaplace
+        from panel_bie.kernels import laplace_double_layer_matrix
+    except ImportError:
+        return None
+    t0 = time.perf_counter()
+    g = _Curves(n)
+    solver = DoubleLayerLaplace(g)
+    a = solver.assemble().copy()
+    hole = np.arange(2 * n) >= n
+    a += np.outer(hole, hole * g.weights)
+    mu = np.linalg.solve(a, z3(g.points))
+    t1 = time.perf_counter()
+    v = laplace_double_layer_matrix(points, g.points, g.normals, g.weights, same_points=False) @ mu
+    t2 = time.perf_counter()
+    return {"unknowns": 2 * n, "setup": t1 - t0, "eval": t2 - t1, "error": _rel(v, z3(points))}
+
+
+def eval_speed(kind: str, m: int = 10_000, scale: int = 1) -> dict:
+    """Seconds per point for V and grad V with ~1,000 boundary elements, m points at once.
+
+    ``scale`` > 1 divides the element counts (smoke runs).
+    """
+    if kind == "2-D Nystrom":
+        n = 500 // scale
+        dom = bem.Domain(outer=bem.sphere([0, 0], 2.0, n), holes=[bem.sphere([0, 0], 1.0, n)])
+        f = z3
+    elif kind == "2-D panels":
+        sq = [[-2, -2], [2, -2], [2, 2], [-2, 2]]
+        hole = [[-1, -1], [-1, 1], [1, 1], [1, -1]][::-1]
+        dom = bem.Domain(
+            outer=bem.polygon(sq, max_panel=16 * scale / 500),
+            holes=[bem.polygon(hole, max_panel=8 * scale / 500)],
+        )
+        f = z3
+    else:
+        f3 = max(1, 5 // scale)
+        dom = bem.Domain(
+            outer=bem.sphere([0, 0, 0], 2.0, f3), holes=[bem.sphere([0, 0, 0], 1.0, f3)]
+        )
+        f = shell_u
+    sol = bem.solve(dom, dirichlet=f)
+    dim = dom.dim
+    rng = np.random.default_rng(1)
+    pts = rng.uniform(-2, 2, (6 * m, dim))
+    lv = dom.level(pts)
+    out = {"elements": dom.size}
+    for label, sel in (("all", lv < -1e-3), ("far", lv < -5 * max(b.h for b in dom.boundaries))):
+        p = pts[sel][:m]
+        out[label + "_n"] = len(p)
+        out[label] = float("nan")
+        if len(p):
+            t0 = time.perf_counter()
+            sol.evaluate(p)
+            out[label] = (time.perf_counter() - t0) / len(p)
+    return out
+
+
+def nd_solve(dim: int, res: int) -> dict:
+    z = np.zeros(dim)
+    t0 = time.perf_counter()
+    dom = bem.Domain(outer=bem.sphere(z, 2.0, res), holes=[bem.sphere(z, 1.0, res)])
+    sol = bem.solve(dom, dirichlet={"outer": 0.0, 0: 1.0})
+    t1 = time.perf_counter()
+    b = 1.0 / (1.0 - 2.0 ** (2 - dim))
+    p = shell_points(dim, 200, 1.4, 1.6)
+    exact = -b * 2.0 ** (2 - dim) + b * np.linalg.norm(p, axis=1) ** (2 - dim)
+    return {"unknowns": dom.size, "setup": t1 - t0, "error": _rel(sol.potential(p), exact)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="smallest sizes only (smoke run)")
+    ap.add_argument("--no-peers", action="store_true", help="skip bempp-cl and panel-bie")
+    args = ap.parse_args(argv)
+    print(f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+          f"Python {platform.python_version()}\n")  # fmt: skip
+    freqs = [3] if args.quick else [4, 8, 11, 14, 18]
+    pts3 = shell_points(3, 300 if args.quick else 1000, 1.2, 1.8)
+    print("## 3-D shell, Dirichlet, icosphere meshes (time in s, error = max rel. |V - u|)\n")
+    print("| code | elements | unknowns | assembly + solve | evaluation | max error |")
+    print("|---|---|---|---|---|---|")
+    peer = not args.no_peers
+    if peer and bempp_shell(2, pts3[:10]) is None:
+        peer = False
+    for f in freqs:
+        r = vpf_shell(f, pts3)
+        print(f"| vpf_sym | {r['elements']} | {r['unknowns']} | {r['setup']:.2f} | {r['eval']:.2f} "
+              f"| {r['error']:.1e} |")  # fmt: skip
+        if peer:
+            q = bempp_shell(f, pts3)
+            if q is not None:
+                print(f"| bempp-cl | {q['elements']} | {q['unknowns']} | {q['setup']:.2f} | "
+                      f"{q['eval']:.2f} | {q['error']:.1e} |")  # fmt: skip
+    print("\n## 2-D annulus, Dirichlet Re z^3\n")
+    print("| code | unknowns | assembly + solve | evaluation | max error |")
+    print("|---|---|---|---|---|")
+    rng = np.random.default_rng(2)
+    r, a = rng.uniform(1.1, 1.9, 1000), rng.uniform(0, 2 * np.pi, 1000)
+    pts2 = np.stack([r * np.cos(a), r * np.sin(a)], axis=1)
+    for n in [16, 32] if args.quick else [16, 32, 64, 128, 200]:
+        rows = [("vpf_sym", vpf_annulus(n, pts2))]
+        if not args.no_peers:
+            q = panel_bie_annulus(n, pts2)
+            if q is not None:
+                rows.append(("panel-bie", q))
+        for name, row in rows:
+            print(f"| {name} | {row['unknowns']} | {row['setup']:.3f} | {row['eval']:.3f} | "
+                  f"{row['error']:.1e} |")  # fmt: skip
+    print("\n## Evaluation of V and grad V, ~1,000 boundary elements (us per point)\n")
+    print("| boundary | elements | points in band | us/pt | points >= 5h from Gamma | us/pt |")
+    print("|---|---|---|---|---|---|")
+    for kind in ["2-D Nystrom", "2-D panels", "3-D triangles"]:
+        e = eval_speed(kind, 200, 5) if args.quick else eval_speed(kind)
+        print(f"| {kind} | {e['elements']} | {e['all_n']} | {e['all'] * 1e6:.1f} | {e['far_n']} | "
+              f"{e['far'] * 1e6:.1f} |")  # fmt: skip
+    print("\n## N-D shells, radial solution, Dirichlet (error at 1.4 < r < 1.6)\n")
+    print("| N | resolution | unknowns | assembly + solve [s] | max error |")
+    print("|---|---|---|---|---|")
+    cases = [(4, 2)] if args.quick else [(4, 4), (4, 6), (4, 8), (5, 3), (5, 4), (6, 2), (6, 3)]
+    for dim, res in cases:
+        r = nd_solve(dim, res)
+        print(f"| {dim} | {res} | {r['unknowns']} | {r['setup']:.1f} | {r['error']:.1e} |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

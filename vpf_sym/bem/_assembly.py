@@ -1,0 +1,101 @@
+"""Chunked assembly of the collocation system of the direct BIE [17].
+
+Row ``i`` (node ``x_i``): ``sum_j (1/2 delta_ij + K_ij) V_j - S_ij phi_j = 0``. Unknown per node:
+``phi_j`` where V is given (Dirichlet), ``V_j`` where phi is given (Neumann). Rows are built in
+blocks of at most ``BLOCK_ENTRIES / n`` so only the final ``(n, n)`` matrix is held in full.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+from tqdm import tqdm
+
+from vpf_sym.bem import _collocation, _nystrom2d, _panels2d
+from vpf_sym.bem.domain import Domain
+
+BLOCK_ENTRIES = 3_000_000  # (rows x unknowns x quadrature points) per assembly block
+PROGRESS_MIN = 4000  # show a progress bar (on a terminal) from this many unknowns
+
+
+def log_scale(domain: Domain) -> float:
+    """Length L of the 2-D kernel ``-ln(r/L)/(2 pi)``: twice the outer boundary's diameter."""
+    return float(2 * np.linalg.norm(np.ptp(domain.outer.nodes, axis=0)))
+
+
+def _block_columns(domain, k, x, self_idx, scale, pairs):
+    b = domain.boundaries[k]
+    sign = 1.0 if k == 0 else -1.0
+    if b.kind == "nystrom":
+        return _nystrom2d.columns(b, sign, x, self_idx, scale)
+    if b.kind == "panel2d":
+        return _panels2d.columns(b, sign, x, self_idx, scale)
+    return _collocation.columns(b, sign, x, self_idx, pairs)
+
+
+def assemble(
+    domain: Domain,
+    dirichlet: np.ndarray,
+    values: np.ndarray,
+    fluxes: np.ndarray,
+    excess: tuple | None = None,
+):
+    """System matrix ``A (n, n)`` and right side ``(n,)`` for the unknowns described above.
+
+    ``excess`` (see :class:`~vpf_sym.bem.bc.NodeData`) adds the known data's deviation from its
+    element constants to the right side: ``int e_phi Phi - e_V d_nu Phi`` at every node.
+    """
+    bounds = domain.boundaries
+    offsets = np.concatenate([[0], np.cumsum([b.size for b in bounds])]).astype(int)
+    n = int(offsets[-1])
+    nodes = np.concatenate([b.nodes for b in bounds])
+    owner = np.repeat(np.arange(len(bounds)), [b.size for b in bounds])
+    local = np.arange(n) - offsets[owner]
+    rowsum = np.isin(owner, [k for k, b in enumerate(bounds) if b.kind in ("triangles", "patches")])
+    scale = log_scale(domain)
+    q = max(max(b.quad_weights.shape[1] if b.quad_weights.size else 1 for b in bounds), 2)
+    step = max(1, BLOCK_ENTRIES // (n * q))
+    all_pairs = {
+        k: _collocation.near_pairs(b, nodes)
+        for k, b in enumerate(bounds)
+        if b.kind in ("triangles", "patches")
+    }
+    a_mat = np.empty((n, n))
+    rhs = np.empty(n)
+    neu = ~dirichlet
+    show = None if n >= PROGRESS_MIN and sys.stderr.isatty() else True
+    for s in tqdm(range(0, n, step), desc="BEM assembly", unit="block", disable=show):
+        rows = np.arange(s, min(n, s + step))
+        x = nodes[rows]
+        s_blk = np.empty((rows.size, n))
+        k_blk = np.empty((rows.size, n))
+        for k in range(len(bounds)):
+            self_idx = np.where(owner[rows] == k, local[rows], -1)
+            pairs = None
+            if k in all_pairs:
+                pr, pc = all_pairs[k]
+                lo, hi = np.searchsorted(pr, [rows[0], rows[-1] + 1])
+                pairs = (pr[lo:hi] - rows[0], pc[lo:hi])
+            sk, kk = _block_columns(domain, k, x, self_idx, scale, pairs)
+            s_blk[:, offsets[k] : offsets[k + 1]] = sk
+            k_blk[:, offsets[k] : offsets[k + 1]] = kk
+        diag = (np.arange(rows.size), rows)
+        rs = rowsum[rows]
+        k_blk[diag] += 0.5
+        # row-sum identity (1/2 I + K) 1 = 0 fixes the collocation diagonals
+        k_blk[diag[0][rs], diag[1][rs]] -= k_blk[rs].sum(axis=1)
+        a_mat[rows] = np.where(dirichlet[None, :], -s_blk, k_blk)
+        rhs[rows] = s_blk[:, neu] @ fluxes[neu] - k_blk[:, dirichlet] @ values[dirichlet]
+    if excess is not None:
+        origin = np.mean(domain.outer.nodes, axis=0)
+        for k, b in enumerate(bounds):
+            if excess[k] is None:
+                continue
+            zero = np.zeros(b.size)
+            sign = 1.0 if k == 0 else -1.0
+            corr, _ = _collocation.evaluate(
+                b, sign, nodes, zero, zero, False, origin, excess[k], all_pairs[k]
+            )
+            rhs += corr
+    return a_mat, rhs

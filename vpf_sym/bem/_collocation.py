@@ -1,0 +1,180 @@
+"""P0 collocation on flat triangles (3-D) and surface patches (N >= 4).
+
+Each element carries a far-field rule (6-point degree-4 rule on triangles, the centroid on
+patches). Element pairs closer than ``NEAR_FACTOR * h`` are integrated accurately instead: in
+closed form on triangles (:mod:`._triangle`), with the refined tensor-Gauss rule on patches, and
+the patch self-term of the single layer by the pyramid rule (:mod:`._patches`). The double-layer
+diagonal is set by the row-sum identity ``(1/2 + K) 1 = 0`` (Gauss's flux theorem, [17] with
+V = 1), exact for the continuous operator and cancelling most near-field quadrature error.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from vpf_sym.bem import _kernels
+from vpf_sym.bem._triangle import triangle_terms
+from vpf_sym.bem.boundary import Boundary
+from vpf_sym.bem.green import sphere_area
+
+NEAR_FACTOR = {"triangles": 2.0, "patches": 1.0}  # accurate rule below this many sizes h
+
+
+def _near_pairs(b: Boundary, x: np.ndarray, factor: float) -> tuple[np.ndarray, np.ndarray]:
+    lists = cKDTree(b.nodes).query_ball_point(x, r=factor * b.h)
+    counts = np.fromiter((len(v) for v in lists), dtype=int, count=len(lists))
+    rows = np.repeat(np.arange(len(lists)), counts)
+    cols = np.fromiter((j for v in lists for j in v), dtype=int, count=int(counts.sum()))
+    # per-element size (twice the side of a square of equal measure, >= the diameter of a
+    # near-regular element): small elements next to big ones keep few near pairs
+    size = np.minimum(2.0 * b.weights ** (1.0 / (b.dim - 1)), b.h)
+    keep = np.linalg.norm(x[rows] - b.nodes[cols], axis=1) < factor * size[cols]
+    return rows[keep], cols[keep]
+
+
+def _rule_sums(
+    x: np.ndarray,
+    pts: np.ndarray,
+    w: np.ndarray,
+    nu: np.ndarray,
+    gradient: bool,
+    flux: np.ndarray | None = None,
+    value: np.ndarray | None = None,
+):
+    """Quadrature over one element per pair of Phi and d_nu Phi (and their x-gradients).
+
+    With per-point densities ``flux, value (k, q)``, returns instead the representation sum
+    ``int flux Phi - value d_nu Phi`` (and its gradient) as ``(s, None, gs, None)``.
+    """
+    dim = x.shape[1]
+    area = sphere_area(dim)
+    d = x[:, None, :] - pts
+    r2 = np.einsum("kqi,kqi->kq", d, d)
+    r2 = np.where(r2 > 0, r2, np.inf)  # a rule point on the target: no contribution (N >= 3)
+    nd = np.einsum("kqi,ki->kq", d, nu)
+    inv = r2 ** (-dim / 2) / area
+    phi = _kernels.phi_of_r2(r2, dim, 1.0)
+    if flux is not None and value is not None:
+        wf, wv = w * flux, w * value
+        s = np.sum(wf * phi - wv * nd * inv, axis=1)
+        if not gradient:
+            return s, None, None, None
+        gs = -np.einsum("kq,kqi->ki", wf * inv, d)
+        gs -= np.einsum("kq,ki->ki", wv * inv, nu) - np.einsum(
+            "kq,kqi->ki", wv * dim * nd * inv / r2, d
+        )
+        return s, None, gs, None
+    s = np.sum(w * phi, axis=1)
+    k = np.sum(w * nd * inv, axis=1)
+    if not gradient:
+        return s, k, None, None
+    gs = -np.einsum("kq,kqi->ki", w * inv, d)
+    gk = np.einsum("kq,ki->ki", w * inv, nu) - np.einsum("kq,kqi->ki", w * dim * nd * inv / r2, d)
+    return s, k, gs, gk
+
+
+def _accurate(b: Boundary, sign: float, x: np.ndarray, cols: np.ndarray, gradient: bool):
+    if b.kind == "triangles":
+        tri = b.vertices[b.elements[cols]]
+        i_s, om, g_s, g_om = triangle_terms(x, tri, b.normals[cols], gradient)
+        c = 1 / (4 * np.pi)
+        gk = None if g_om is None else sign * c * g_om
+        return c * i_s, sign * c * om, None if g_s is None else c * g_s, gk
+    return _rule_sums(
+        x, b.near_points[cols], b.near_weights[cols], sign * b.normals[cols], gradient
+    )
+
+
+def near_pairs(b: Boundary, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Target/element index pairs ``(rows, cols)`` needing the accurate rule, sorted by row."""
+    return _near_pairs(b, x, NEAR_FACTOR[b.kind])
+
+
+def columns(
+    b: Boundary,
+    sign: float,
+    x: np.ndarray,
+    self_idx: np.ndarray,
+    pairs: tuple[np.ndarray, np.ndarray] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Columns of S and K for the elements of ``b`` at targets ``x (m, N)``.
+
+    ``pairs`` (from :func:`near_pairs` for these targets) avoids rebuilding the search tree.
+    The K entries of self pairs are left at 0: the caller applies the row-sum identity.
+    """
+    m, dim = x.shape
+    n, q = b.quad_weights.shape
+    nu = sign * b.normals
+    g, dl = _kernels.point_matrices(x, b.quad_points.reshape(-1, dim), np.repeat(nu, q, 0), 1.0)
+    w = b.quad_weights.reshape(1, n, q)
+    s_mat = np.sum(g.reshape(m, n, q) * w, axis=2)
+    k_mat = np.sum(dl.reshape(m, n, q) * w, axis=2)
+    rows, cols = near_pairs(b, x) if pairs is None else pairs
+    is_self = cols == self_idx[rows]
+    if b.kind == "patches":
+        keep = ~is_self
+        s_near, k_near, _, _ = _accurate(b, sign, x[rows[keep]], cols[keep], False)
+        s_mat[rows[keep], cols[keep]] = s_near
+        k_mat[rows[keep], cols[keep]] = k_near
+        s_mat[rows[is_self], cols[is_self]] = b.self_single[cols[is_self]]
+    else:
+        s_near, k_near, _, _ = _accurate(b, sign, x[rows], cols, False)
+        s_mat[rows, cols] = s_near
+        k_mat[rows, cols] = k_near
+    k_mat[rows[is_self], cols[is_self]] = 0.0
+    return s_mat, k_mat
+
+
+def evaluate(
+    b: Boundary,
+    sign: float,
+    x: np.ndarray,
+    flux: np.ndarray,
+    value: np.ndarray,
+    gradient: bool,
+    origin: np.ndarray,
+    excess: tuple | None = None,
+    pairs: tuple[np.ndarray, np.ndarray] | None = None,
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Contribution of the elements of ``b`` to [15] (and [16]) at targets ``x (m, N)``.
+
+    Element constants ``flux, value (n,)`` (closed-form / refined near field), plus, if given,
+    ``excess = (flux_far, value_far, flux_near, value_near)``: known data minus the constants at
+    the far (``(n, q)``) and near (``(n, p)``) rule points.
+    """
+    n, q = b.quad_weights.shape
+    dim = x.shape[1]
+    wq = b.quad_weights
+    fq = np.repeat(flux, q) if excess is None else (flux[:, None] + excess[0]).ravel()
+    vq = np.repeat(value, q) if excess is None else (value[:, None] + excess[1]).ravel()
+    val, grad = _kernels.point_sums(
+        x - origin, b.quad_points.reshape(-1, dim) - origin, np.repeat(sign * b.normals, q, 0),
+        wq.ravel() * fq, wq.ravel() * vq, 1.0, gradient,
+    )  # fmt: skip
+    rows, cols = near_pairs(b, x) if pairs is None else pairs
+    if rows.size == 0:
+        return val, grad
+    xs = x[rows]
+    nu = sign * b.normals[cols]
+    # replace the far rule on near pairs: constants in closed form, excess on the near rule
+    fs, fk, fgs, fgk = _rule_sums(
+        xs, b.quad_points[cols], b.quad_weights[cols], nu, gradient,
+        fq.reshape(n, q)[cols], vq.reshape(n, q)[cols],
+    )  # fmt: skip
+    s, k, gs, gk = _accurate(b, sign, xs, cols, gradient)
+    add = s * flux[cols] - k * value[cols] - fs
+    if gradient:
+        gadd = gs * flux[cols, None] - gk * value[cols, None] - fgs  # type: ignore[operator]
+    if excess is not None:
+        es, _, egs, _ = _rule_sums(
+            xs, b.near_points[cols], b.near_weights[cols], nu, gradient,
+            excess[2][cols], excess[3][cols],
+        )  # fmt: skip
+        add += es
+        if gradient:
+            gadd += egs
+    np.add.at(val, rows, add)
+    if grad is not None:
+        np.add.at(grad, rows, gadd)
+    return val, grad
