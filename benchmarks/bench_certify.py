@@ -1,0 +1,104 @@
+"""Benchmark of vpf_sym.certify; prints Markdown tables (run by hand, not a timed test).
+
+Run: ``python benchmarks/bench_certify.py [--quick] [--no-ur5]``.
+
+1. Interval evaluation throughput: boxes per second of the centred form of a 3-link arm's
+   Coriolis term (natural extension + Jacobian), batch of 4096 boxes.
+2. ``certify`` of the paper scenario (polar arm, slab; target <= 30 s): time, boxes explored,
+   final gap between the rigorous bound and the best value found (target <= 10 %).
+3. The ``ur5`` joint-space scenario (target <= 10 min): same columns, with a time limit per
+   bound.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+
+import casadi as ca
+import numpy as np
+
+from vpf_sym.certify import certify
+from vpf_sym.certify.interval import Interval
+from vpf_sym.certify.sx_interval import IntervalFunction
+
+
+def _machine() -> str:
+    return f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, " \
+           f"Python {platform.python_version()}, numpy {np.__version__}, casadi {ca.__version__}"
+
+
+def throughput(n_boxes: int = 4096, repeat: int = 5) -> float:
+    """Boxes/s of IntervalFunction.enclose (centred form) on a trig-heavy 6-input function."""
+    q, dq = ca.SX.sym("q", 3), ca.SX.sym("dq", 3)
+    angle, base, D = 0, ca.SX.zeros(2), ca.SX.zeros(3, 3)
+    for i, (li, mi) in enumerate(zip((1.0, 0.8, 0.6), (2.0, 1.5, 1.0), strict=True)):
+        angle = angle + q[i]
+        e = ca.vertcat(ca.cos(angle), ca.sin(angle))
+        Jv = ca.jacobian(base + 0.5 * li * e, q)
+        D = D + mi * (Jv.T @ Jv)
+        base = base + li * e
+    c = ca.jtimes(D @ dq, q, dq) - 0.5 * ca.gradient(dq.T @ D @ dq, q)
+    F = IntervalFunction(ca.Function("c1", [ca.vertcat(q, dq)], [c[0]]))
+    rng = np.random.default_rng(0)
+    mid = rng.uniform(-2, 2, (n_boxes, 6))
+    box = Interval(mid - 0.01, mid + 0.01)
+    F.enclose(box, with_jacobian=True)
+    t0 = time.perf_counter()
+    for _ in range(repeat):
+        F.enclose(box, with_jacobian=True)
+    return repeat * n_boxes / (time.perf_counter() - t0)
+
+
+def bench_scenario(name: str, max_time: float, rel_gap: float, sim: bool):
+    t0 = time.perf_counter()
+    cert = certify(name, rel_gap=rel_gap, max_time=max_time, simulate_check=sim,
+                   use_cache=False, progress=False)
+    wall = time.perf_counter() - t0
+    rows = []
+    for obs, bounds in cert.bounds.items():
+        for b in bounds.values():
+            rows.append((name, obs, b.quantity, b.rigorous, b.optimized, b.gap, b.boxes, b.time,
+                         b.converged))
+    return cert, wall, rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="rel gap 0.3, 10 s per bound")
+    ap.add_argument("--no-ur5", action="store_true", help="skip the ur5 scenario")
+    args = ap.parse_args()
+    print(f"machine: {_machine()}\n")
+    rate = throughput()
+    print(f"| interval throughput (centred form + Jacobian, 6 inputs) | {rate:.0f} boxes/s |")
+    print("|---|---|\n")
+    cases = [("paper-fig7", 10.0 if args.quick else 60.0, 0.3 if args.quick else 0.1, True)]
+    if not args.no_ur5:
+        cases.append(("ur5-ball", 10.0 if args.quick else 120.0, 0.3 if args.quick else 0.1,
+                      False))
+    print("| scenario | obstacle | quantity | rigorous | IPOPT | gap | boxes | time [s] "
+          "| converged |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    summary = []
+    for name, max_time, gap, sim in cases:
+        try:
+            cert, wall, rows = bench_scenario(name, max_time, gap, sim)
+        except Exception as e:  # noqa: BLE001 - a benchmark reports, it does not stop
+            summary.append(f"| {name} | failed: {e} | | |")
+            continue
+        for r in rows:
+            print(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]:.6g} | {r[4]:.6g} | {r[5]:.1%} | {r[6]} "
+                  f"| {r[7]:.1f} | {'yes' if r[8] else 'no'} |")
+        # the coupling vanishes for a point mass: it stops on an absolute gap, not a relative one
+        gaps = [r[5] for r in rows if not r[2].startswith("sup norm")]
+        summary.append(f"| {name} | {wall:.1f} | {'PASS' if cert.passed else 'FAIL'} | "
+                       f"{max(gaps):.1%} |")
+    print("\n| scenario | certify wall time [s] | result | worst relative gap |")
+    print("|---|---|---|---|")
+    print("\n".join(summary))
+
+
+if __name__ == "__main__":
+    main()
