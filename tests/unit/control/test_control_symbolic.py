@@ -1,0 +1,184 @@
+"""The CasADi twin of the controller reproduces ``ctrl(q, dq)`` (vpf_sym.control.symbolic).
+
+States are drawn in and around each obstacle's band: band coordinate ``q_n`` inside ``A``, in
+``(0, delta)``, within ``1e-3 delta`` of ``Gamma_delta`` and of ``Gamma_delta_d``, beyond the
+band, plus points anywhere in an enlarged bounding box; task-space states come from the field
+point by inverse kinematics. Velocities are large enough that ``|v_n|`` crosses ``v_sat``.
+"""
+
+import dataclasses
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from vpf_sym.control import Controller, ObstacleSteering, build_controller
+from vpf_sym.control._ik import try_inverse_kinematics
+from vpf_sym.control.fields import NdLac, RadialBandField
+from vpf_sym.control.symbolic import (
+    SymbolicUnsupportedError,
+    build_symbolic_controller,
+    local_force,
+)
+from vpf_sym.exceptions import VpfError
+from vpf_sym.scenario import Obstacle, load_scenario
+from vpf_sym.scenario.check import check_scenario
+
+# Same formulas and switches on both sides: differences come only from operation order
+# (einsum/np.linalg.norm vs SX sums, Pinocchio vs the SX kinematics twin), each ~1 ulp,
+# amplified by the fields' Lipschitz constants (table derivatives ~ 1/h ~ 50 per unit band);
+# measured <= 4e-15, so 1e-12 leaves a 250x margin and still catches any formula slip.
+REL_TOL = 1e-12
+N_STATES = 500
+
+
+def _ctrl(name: str):
+    sc = load_scenario(name, check=False)
+    return sc, build_controller(sc, check_scenario(sc))
+
+
+@pytest.fixture(scope="module")
+def ur5_reduced():
+    """ur5-ball with the N-D LAC attached by hand (the full "vpf" build classifies Gamma by
+    closed-loop rollouts, ~70 s here): same field, PD with gravity, gains; the partition
+    labels Gamma_T as the half facing the target; clamp on, so [9] is exercised too."""
+    sc = load_scenario("ur5-ball", check=False)
+    sc = dataclasses.replace(sc, steering=dataclasses.replace(sc.steering, mode="spf"))
+    robot = check_scenario(sc)
+    spf = build_controller(sc, robot)
+    s = spf.steering[0]
+    fld = s.field
+    c, R = np.asarray(fld.region.center), fld.region.radius
+    rng = np.random.default_rng(5)
+    dirs = rng.normal(size=(60, 6))
+    dirs /= np.linalg.norm(dirs, axis=1)[:, None]
+    toward = np.asarray(sc.target) - c
+    labels = (dirs @ toward > 0).astype(float)
+    xi_r = c + R * toward / np.linalg.norm(toward)
+    g = fld.region.normal(xi_r[None])[0]
+    b = np.asarray(sc.start) - np.asarray(sc.target)
+    b -= (b @ g) * g
+    b /= np.linalg.norm(b)
+    out = {}
+    for cons, skew in (("projected", None), ("skew", np.outer(b, g) - np.outer(g, b))):
+        lac = NdLac(xi_r, c - R * g, cons, c + R * dirs, labels, 0.5 * R, 0.05, g=g, skew=skew)
+        st = ObstacleSteering(s.obstacle, fld.with_lac(lac), "vpf", s.gains, robot, "joint", 6,
+                              None, clamp=True)
+        out[cons] = (sc, Controller("vpf", spf.pd, (st,), robot, "joint", 6, None))
+    blind = ObstacleSteering(s.obstacle, fld, "blind", s.gains, robot, "joint", 6, None,
+                             sense=-1.0, plane=np.stack([g, b]))
+    out["blind"] = (sc, Controller("blind", spf.pd, (blind,), robot, "joint", 6, None))
+    return out
+
+
+def band_points(steer, rng, m: int) -> np.ndarray:
+    """Field points (m, dim) at chosen band coordinates around one obstacle."""
+    fld = steer.field
+    d, dd = fld.delta, fld.delta_d
+    k = m // 6
+    q = np.concatenate([
+        rng.uniform(-0.3 * d, 0.0, k), rng.uniform(0.0, d, 2 * k),
+        d * (1.0 + 1e-3 * rng.uniform(-1, 1, k)), dd + 1e-3 * d * rng.uniform(-1, 1, k),
+        rng.uniform(d, 1.5 * d, m - 5 * k),
+    ])
+    if isinstance(fld, RadialBandField):
+        u = rng.normal(size=(m, fld.dim))
+        u /= np.linalg.norm(u, axis=1)[:, None]
+        x = np.asarray(fld.region.center) + (fld.region.radius + q)[:, None] * u
+    else:
+        x = fld.curve.point(rng.uniform(0.0, fld.curve.period, m), q)
+    lo, hi = steer.bbox
+    mid, half = 0.5 * (lo + hi), 0.75 * (hi - lo)
+    box = mid + half * rng.uniform(-1, 1, (m // 5, fld.dim))
+    return np.concatenate([x, box])
+
+
+def states(sc, ctrl, rng, per_obstacle: int):
+    """Joint states (q, dq) whose field points are :func:`band_points` of each obstacle."""
+    qs = []
+    for s in ctrl.steering:
+        for x in band_points(s, rng, per_obstacle):
+            if ctrl.space == "joint":
+                qs.append(x)
+                continue
+            q = try_inverse_kinematics(ctrl.robot, x, sc.start, ctrl.dim, ctrl.frame)
+            if q is not None:
+                qs.append(q)
+    qs = np.array(qs)
+    return qs, rng.normal(scale=0.6, size=qs.shape)
+
+
+def _errors(ctrl, f, floc, qs, dqs):
+    """Max over states of ``|du| / (|u_g| + |u_l|)`` and ``|du_l| / (|J| max|F|)``; the
+    count of states in some band; the count where exactly one side is zero."""
+    worst, worst_loc, active, zero_mismatch = 0.0, 0.0, 0, 0
+    fmax = max([s.max_force for s in ctrl.steering] + [1e-300])
+    for q, dq in zip(qs, dqs, strict=True):
+        u = ctrl(q, dq)
+        ul = ctrl.local(q, dq)
+        us = np.asarray(f(q, dq)).ravel()
+        uls = np.asarray(floc(q, dq)).ravel()
+        ug = ctrl.pd(q, dq)
+        worst = max(worst, np.max(np.abs(us - u)) / (np.max(np.abs(ug)) + np.max(np.abs(ul))))
+        J = np.eye(len(q)) if ctrl.space == "joint" else ctrl.robot.jacobian(q)[: ctrl.dim]
+        worst_loc = max(worst_loc, np.max(np.abs(uls - ul)) / (fmax * np.max(np.abs(J))))
+        active += bool(np.any(ul != 0))
+        zero_mismatch += bool(np.all(ul == 0)) != bool(np.all(uls == 0))
+    return worst, worst_loc, active, zero_mismatch
+
+
+def _local_fn(ctrl):
+    n = ctrl.robot.nq
+    q, dq = ca.SX.sym("q", n), ca.SX.sym("dq", n)
+    return ca.Function("ul", [q, dq], [local_force(ctrl, q, dq)])
+
+
+def _check(sc, ctrl, seed):
+    rng = np.random.default_rng(seed)
+    per = int(np.ceil(1.3 * N_STATES / len(ctrl.steering)))
+    qs, dqs = states(sc, ctrl, rng, per)
+    assert len(qs) >= N_STATES, f"only {len(qs)} reachable states"
+    f = build_symbolic_controller(ctrl)
+    assert f.name() == "u" and f.name_in() == ["q", "dq"] and f.name_out() == ["u"]
+    worst, worst_loc, active, mismatch = _errors(ctrl, f, _local_fn(ctrl), qs, dqs)
+    print(f"{sc.name} {ctrl.mode}: {len(qs)} states, {active} in a band, total {worst:.1e}, "
+          f"steering {worst_loc:.1e}")
+    assert worst <= REL_TOL, f"{sc.name}: total relative error {worst:.2e}"
+    assert worst_loc <= REL_TOL, f"{sc.name}: steering relative error {worst_loc:.2e}"
+    assert mismatch == 0, f"{sc.name}: {mismatch} states with u_l = 0 on one side only"
+    assert active >= 0.3 * len(qs), f"{sc.name}: only {active} states in a band"
+    assert active <= 0.9 * len(qs), f"{sc.name}: {active} states in a band, too few outside"
+
+
+@pytest.mark.parametrize("seed, name", [(6, "paper-fig6"), (7, "paper-fig7"), (8, "paper-fig8")])
+def test_twin_matches_paper_controllers(seed, name):
+    sc, ctrl = _ctrl(name)
+    _check(sc, ctrl, seed)
+
+
+@pytest.mark.parametrize("variant", ["projected", "skew", "blind"])
+def test_twin_matches_ur5_ball_reduced(ur5_reduced, variant):
+    sc, ctrl = ur5_reduced[variant]
+    _check(sc, ctrl, seed=len(variant))
+
+
+def test_free_mode_is_the_pd():
+    sc, ctrl = _ctrl("paper-fig5")
+    f = build_symbolic_controller(ctrl)
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        q, dq = rng.normal(size=2), rng.normal(size=2)
+        np.testing.assert_array_equal(np.asarray(f(q, dq)).ravel(), ctrl(q, dq))
+
+
+def test_unsupported_parts_raise_one_line(ur5_reduced):
+    sc, ctrl = ur5_reduced["projected"]
+    box = Obstacle("box", 0.2, lower=(0.8,) + sc.target[1:], upper=(1.2,) + tuple(
+        t + 0.3 for t in sc.target[1:]), name="nd-box")
+    sc_box = dataclasses.replace(sc, obstacles=(box,))
+    ctrl_box = build_controller(sc_box, ctrl.robot)
+    with pytest.raises(SymbolicUnsupportedError, match="nd-box.*OffsetBandField") as e:
+        build_symbolic_controller(ctrl_box)
+    assert isinstance(e.value, VpfError) and "\n" not in str(e.value)
+    with pytest.raises(SymbolicUnsupportedError, match="no CasADi twin"):
+        build_symbolic_controller(dataclasses.replace(ctrl, mode="apf"))

@@ -1,0 +1,303 @@
+"""CasADi twin of the navigation controller ``u(q, dq)`` and its C code generation.
+
+:func:`build_symbolic_controller` writes ``u = u_g + sum_i u_l,i`` (MATH.md [2], [6], [9], [18])
+in CasADi SX with the same formulas, switches and gains as the numeric
+:class:`~vpf_sym.control.Controller` for one state (the code path of ``ctrl(q, dq)``):
+
+.. math::
+
+    u = -K_p (q - q_d) - K_d \\dot q\\,(+ g(q)) + J(q)^\\top \\sum_i F_i(x, J \\dot q),\\qquad
+    F = \\alpha_1 V_{2n} Q_n + \\alpha_2 V_{2t} (1 - \\chi_T) Q_t
+
+(joint space: ``J = I``, ``x = q``). Every ``np.clip``, ``min``, ``max`` and branch of the
+numeric code is an exact ``fmin``/``fmax``/``if_else`` here, so the two agree to rounding
+(differences come only from the order of floating-point operations, e.g. Pinocchio's
+kinematics versus the SX twin). :func:`export_controller` generates library C code (no
+``main``) with a header, plus ``controller.json`` and ``README.md`` stating the scenario, the
+gains and the C signature.
+
+Supported: modes ``free``, ``spf``, ``vpf``, ``blind``; ball fields in any dimension (with the
+N-D LAC, projected or skew); 2-D boxes and polygons (BEM tables on line-arc curves). Not
+supported (raises :class:`SymbolicUnsupportedError`): 2-D ellipses and N-D boxes/ellipsoids
+(their nearest-point maps use iterative solvers), and peer control methods.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from vpf_sym.control._sx_fields import (
+    SymbolicUnsupportedError,
+    clip,
+    planar_sample,
+    radial_sample,
+    smoothstep,
+)
+from vpf_sym.control.controller import Controller, build_controller
+from vpf_sym.control.fields import RadialBandField
+from vpf_sym.control.steering import ObstacleSteering
+
+__all__ = ["SymbolicUnsupportedError", "build_symbolic_controller", "export_controller"]
+
+FUNCTION_NAME = "u"
+C_PREFIX = "vpf_"  # C symbols: vpf_u, vpf_u_work, ... (a bare "u" would clash in user code)
+
+
+def _sample(steer: ObstacleSteering, x, tag: str):
+    fld = steer.field
+    if isinstance(fld, RadialBandField):
+        return radial_sample(fld, x)
+    if hasattr(fld, "curve") and fld.dim == 2:
+        return planar_sample(fld, x, tag)
+    raise SymbolicUnsupportedError(
+        f"obstacle '{fld.region.name}': {type(fld).__name__} ({type(fld.region).__name__}, "
+        f"{fld.dim}-D) has no CasADi twin; supported: balls (any N), 2-D boxes and polygons")
+
+
+def _force2(steer: ObstacleSteering, smp, v):
+    """``ObstacleSteering._force1``: single 2-D point, scalar arithmetic."""
+    g = _scalar_gains(steer.gains)
+    nx, ny = smp.Qn[0], smp.Qn[1]
+    vn = nx * v[0] + ny * v[1]
+    vs = g["v_sat"]
+    fn = (g["alpha1"] + g["c_qdot"] * ca.fmin(ca.fabs(vn), vs)) * smp.V2n
+    if steer.clamp:
+        fn = _clamp(steer, smp, fn, vn, g)
+    fx, fy = fn * nx, fn * ny
+    if steer.mode == "vpf" and smp.Qt is not None:
+        m = g["alpha2"] * smp.V2t * (1.0 - smp.chi_T)
+        fx = fx + m * smp.Qt[0]
+        fy = fy + m * smp.Qt[1]
+    elif steer.mode == "blind":
+        m = g["alpha2"] * smp.V2t * float(steer.sense)
+        fx = fx - m * ny
+        fy = fy + m * nx
+    F = ca.vertcat(fx, fy)
+    return ca.if_else(smp.q >= float(steer.field.delta), ca.DM.zeros(2), F)
+
+
+def _clamp(steer, smp, fn, vn, g):
+    """The clamp [9] over Gamma_0 (same expression as the numeric law)."""
+    dd, delta = float(steer.field.delta_d), float(steer.field.delta)
+    w = 0.125 * (delta - dd)
+    h = smoothstep((smp.q - 0.5 * (dd + delta) + w) / (2.0 * w))
+    vs = g["v_sat"]
+    damp = smp.eta * g.get("d_c", 0.0) * clip(vn, -vs, vs) * smp.V2n
+    return fn * (1.0 - 2.0 * smp.eta * h) - damp
+
+
+def _forcen(steer: ObstacleSteering, smp, v):
+    """``ObstacleSteering.force`` vector path (N-D) at one point."""
+    g = _scalar_gains(steer.gains)
+    Qn = smp.Qn
+    vn = ca.dot(Qn, v)
+    a1 = g["alpha1"] + g["c_qdot"] * ca.fmin(ca.fabs(vn), g["v_sat"])
+    fn = a1 * smp.V2n
+    if steer.clamp:
+        fn = _clamp(steer, smp, fn, vn, g)
+    F = fn * Qn
+    if steer.mode == "vpf" and smp.Qt is not None:
+        F = F + (g["alpha2"] * smp.V2t * (1.0 - smp.chi_T)) * smp.Qt
+    elif steer.mode == "blind":
+        if steer.plane is None:
+            raise SymbolicUnsupportedError("N-D blind LAC without a circulation plane")
+        a, b = (np.asarray(p, dtype=float) for p in steer.plane)
+        wq = b * ca.dot(Qn, a) - a * ca.dot(Qn, b)
+        nrm = ca.sqrt(ca.dot(wq, wq))
+        Qt = float(steer.sense) * wq / ca.sqrt(nrm**2 + 1e-4)
+        F = F + (g["alpha2"] * smp.V2t) * Qt
+    return ca.if_else(smp.q < float(steer.field.delta), F, ca.DM.zeros(steer.dim))
+
+
+def steering_force(steer: ObstacleSteering, x, v, tag: str = "obs") -> ca.SX:
+    """Field-space force ``F`` (dim,) SX of one obstacle at point ``x`` with velocity ``v``
+    (``ObstacleSteering.force`` for one point, including its bounding-box fast exits)."""
+    if steer.mode not in ("spf", "vpf", "blind"):
+        raise SymbolicUnsupportedError(f"steering mode '{steer.mode}' has no CasADi twin")
+    lo, hi = (np.asarray(b, dtype=float) for b in steer.bbox)
+    inside = ca.SX(1.0)
+    for k in range(steer.dim):
+        inside = ca.logic_and(inside, ca.logic_and(x[k] >= lo[k], x[k] <= hi[k]))
+    fld = steer.field
+    if isinstance(fld, RadialBandField):
+        d = x - np.asarray(fld.region.center, dtype=float)
+        far = ca.dot(d, d) >= (float(fld.region.radius) + float(fld.delta)) ** 2
+        inside = ca.logic_and(inside, ca.logic_not(far))
+    smp = _sample(steer, x, tag)
+    F = _force2(steer, smp, v) if steer.dim == 2 else _forcen(steer, smp, v)
+    return ca.if_else(inside, F, ca.DM.zeros(steer.dim))
+
+
+def _pd(ctrl: Controller, q, dq, sym):
+    pd = ctrl.pd
+    u = -np.asarray(pd.kp, dtype=float) * (q - np.asarray(pd.target, dtype=float)) \
+        - np.asarray(pd.kd, dtype=float) * dq
+    if pd.robot is not None:
+        u = u + sym.g(q)
+    return u
+
+
+def build_symbolic_controller(ctrl: Controller) -> ca.Function:
+    """``ca.Function("u", [q, dq], [u], ["q", "dq"], ["u"])`` reproducing ``ctrl(q, dq)``.
+
+    Args:
+        ctrl: a numeric controller from :func:`~vpf_sym.control.build_controller`.
+
+    Returns:
+        SX Function ``(q (nq,), dq (nq,)) -> u (nq,)`` [generalised forces].
+
+    Raises:
+        SymbolicUnsupportedError: a part of the controller has no CasADi twin (named).
+    """
+    if not isinstance(ctrl, Controller) or ctrl.mode not in ("free", "spf", "vpf", "blind"):
+        raise SymbolicUnsupportedError(
+            f"control method '{getattr(ctrl, 'mode', type(ctrl).__name__)}' has no CasADi twin "
+            "(supported modes: free, spf, vpf, blind)")
+    n = int(ctrl.robot.nq)  # type: ignore[attr-defined]
+    q, dq = ca.SX.sym("q", n), ca.SX.sym("dq", n)
+    need_sym = ctrl.space != "joint" or ctrl.pd.robot is not None
+    sym = ctrl.robot.symbolic(ctrl.frame) if need_sym else None  # type: ignore[attr-defined]
+    u = _pd(ctrl, q, dq, sym) + local_force(ctrl, q, dq, sym)
+    return ca.Function(FUNCTION_NAME, [q, dq], [u], ["q", "dq"], ["u"])
+
+
+def local_force(ctrl: Controller, q, dq, sym=None) -> ca.SX:
+    """``sum_i u_l,i`` (nq,) SX: ``Controller.local`` (``J^T F`` in task space, [18])."""
+    n = q.shape[0]
+    u = ca.SX.zeros(n)
+    if not ctrl.steering:
+        return u
+    if ctrl.space == "joint":
+        for i, s in enumerate(ctrl.steering):
+            u = u + steering_force(s, q, dq, f"obs{i}")
+        return u
+    if sym is None:
+        sym = ctrl.robot.symbolic(ctrl.frame)  # type: ignore[attr-defined]
+    x = sym.fk(q)[: ctrl.dim]
+    J = sym.jacobian(q)[: ctrl.dim, :]
+    v = ca.mtimes(J, dq)
+    F = ca.SX.zeros(ctrl.dim)
+    for i, s in enumerate(ctrl.steering):
+        F = F + steering_force(s, x, v, f"obs{i}")
+    return ca.mtimes(J.T, F)
+
+
+def _signature(n: int) -> str:
+    return (f"int {C_PREFIX}{FUNCTION_NAME}(const casadi_real** arg, casadi_real** res, "
+            f"casadi_int* iw, casadi_real* w, int mem)")
+
+
+def _scalar_gains(gains: dict) -> dict[str, float]:
+    """The numeric entries of a gains dict as floats (policies may record strings too)."""
+    return {k: float(v) for k, v in gains.items()
+            if isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool)}
+
+
+def _json_gains(gains: dict) -> dict:
+    return {o: _scalar_gains(g) for o, g in gains.items()}
+
+
+def export_controller(scenario_or_ctrl, out_dir, *, gains: str | None = None,
+                      name: str | None = None) -> Path:
+    """Generate C code of the controller ``u(q, dq)`` in ``out_dir``; return the C file.
+
+    Args:
+        scenario_or_ctrl: a :class:`~vpf_sym.scenario.Scenario`, a built-in scenario name or
+            path, or a numeric :class:`~vpf_sym.control.Controller`.
+        out_dir: output folder (created).
+        gains: for a scenario only: ``None`` (the scenario's gains), ``"default"`` or
+            ``"certified"`` (gains of :func:`vpf_sym.certify.certify`).
+        name: scenario name recorded in the metadata (default: the scenario's).
+
+    Writes ``vpf_controller.c``, ``vpf_controller.h``, ``controller.json``, ``README.md``.
+
+    Raises:
+        SymbolicUnsupportedError: the controller has no CasADi twin; ScenarioError and others
+            from loading and building the scenario.
+    """
+    scenario = None
+    if isinstance(scenario_or_ctrl, Controller):
+        ctrl = scenario_or_ctrl
+    else:
+        scenario = _scenario(scenario_or_ctrl, gains)
+        from vpf_sym.scenario.check import check_scenario
+
+        ctrl = build_controller(scenario, check_scenario(scenario))
+    f = build_symbolic_controller(ctrl)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    cg = ca.CodeGenerator("vpf_controller.c", {"with_header": True, "prefix": C_PREFIX})
+    args = [ca.SX.sym("q", f.size1_in(0)), ca.SX.sym("dq", f.size1_in(1))]
+    cg.add(ca.Function(f"{C_PREFIX}{FUNCTION_NAME}", args, f.call(args), ["q", "dq"], ["u"]))
+    cg.generate(str(out) + "/")
+    n = int(ctrl.robot.nq)  # type: ignore[attr-defined]
+    meta = {
+        "scenario": name or (scenario.name if scenario is not None else None),
+        "robot": getattr(ctrl.robot, "name", None),
+        "mode": ctrl.mode,
+        "space": ctrl.space,
+        "field_dim": ctrl.dim,
+        "frame": None if ctrl.space == "joint" else (
+            ctrl.frame or getattr(ctrl.robot, "ee_frame", None)),
+        "nq": n,
+        "gains_policy": gains if gains is not None else (
+            str(scenario.steering.gains) if scenario is not None else "controller"),
+        "gains": _json_gains(ctrl.gains),
+        "pd": {"kp": list(map(float, ctrl.pd.kp)), "kd": list(map(float, ctrl.pd.kd)),
+               "target": list(map(float, ctrl.pd.target)),
+               "gravity_compensation": ctrl.pd.robot is not None},
+        "function": {"name": f"{C_PREFIX}{FUNCTION_NAME}", "inputs": {"q": n, "dq": n},
+                     "outputs": {"u": n}, "c_signature": _signature(n)},
+        "files": ["vpf_controller.c", "vpf_controller.h"],
+        "casadi": str(getattr(ca, "__version__", "unknown")),
+    }
+    (out / "controller.json").write_text(json.dumps(meta, indent=2) + "\n")
+    (out / "README.md").write_text(_readme(meta))
+    return out / "vpf_controller.c"
+
+
+def _scenario(source, gains: str | None):
+    from vpf_sym.exceptions import InputError
+    from vpf_sym.scenario import load_scenario
+
+    scenario = source if hasattr(source, "steering") else load_scenario(source, check=False)
+    if gains is None:
+        return scenario
+    if gains not in ("default", "certified"):
+        raise InputError(f"gains must be 'default' or 'certified', got '{gains}'")
+    return replace(scenario, steering=replace(scenario.steering, gains=gains))
+
+
+def _readme(meta: dict) -> str:
+    n = meta["nq"]
+    lines = [
+        f"# vpf_sym controller: {meta['scenario']}",
+        "",
+        f"CasADi {meta['casadi']} C code of `u(q, dq)` (mode `{meta['mode']}`, {meta['space']} "
+        f"space, {meta['field_dim']}-D field, nq = {n}). Library code, no `main`.",
+        "",
+        "```c",
+        '#include "vpf_controller.h"',
+        f"/* arg = {{q[{n}], dq[{n}]}}, res = {{u[{n}]}}; returns 0 on success */",
+        meta["function"]["c_signature"] + ";",
+        "```",
+        "",
+        f"Call with `arg = {{q, dq}}`, `res = {{u}}` (arrays of {n} doubles), work arrays sized",
+        f"by `{C_PREFIX}u_work(&sz_arg, &sz_res, &sz_iw, &sz_w)`.",
+        "Build: `gcc -O2 -shared -fPIC vpf_controller.c -o libvpf_controller.so -lm`.",
+        "",
+        f"Gains (`{meta['gains_policy']}`), per obstacle:",
+        "",
+        "```json",
+        json.dumps(meta["gains"], indent=2),
+        "```",
+        "",
+        "PD: " + json.dumps(meta["pd"]),
+        "",
+    ]
+    return "\n".join(lines)
