@@ -26,7 +26,7 @@ from vpf_sym.bem import _kernels
 from vpf_sym.bem.boundary import Boundary
 
 NEAR_FACTOR = 4.0  # closed forms for targets within this many (largest) panel lengths
-FAR_GAUSS = 4  # Gauss-Legendre points per panel beyond
+FAR_GAUSS = 3  # Gauss-Legendre points per panel beyond (error ~ (1/8)^6 / 6! relative)
 _GX, _GW = np.polynomial.legendre.leggauss(FAR_GAUSS)
 _GX, _GW = (_GX + 1) / 2, _GW / 2
 
@@ -97,7 +97,7 @@ def evaluate(
     """Contribution of the panels of ``b`` to [15] (and [16]) at targets ``x (m, 2)``.
 
     Far from a panel (beyond ``NEAR_FACTOR`` panel lengths) its integral uses ``FAR_GAUSS``
-    Gauss points (relative error ~ (1/8)^8 / 8! there); nearer, the closed forms above.
+    Gauss points (relative error ~ (1/8)^6 / 6! there); nearer, the closed forms above.
     """
     a, t = _frames(b)
     nu = sign * b.normals
