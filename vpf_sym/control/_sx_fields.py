@@ -6,6 +6,8 @@ N-D LAC of ``_NdLacMixin``) and ``PlanarBandField._sample1`` (line-arc curves, t
 ``PiecewiseGrid.eval1`` table lookup and the 2-D LAC sign ``_sigma1``). Table entries are
 fetched with CasADi ``linear`` interpolants evaluated at integer node indices, where the
 interpolation weights are exactly 0 and 1, so the fetched value is the table entry itself.
+:func:`rect_spline` evaluates a scipy ``RectBivariateSpline`` (FITPACK's recursion; CasADi's
+own B-spline node cannot be called from SX), for tables stored as splines.
 """
 
 from __future__ import annotations
@@ -17,7 +19,8 @@ import numpy as np
 
 from vpf_sym.control._curve2d import ArcLineCurve
 from vpf_sym.control._grid import PiecewiseGrid
-from vpf_sym.control.fields import C_V1N, RadialBandField
+from vpf_sym.control.fields import C_V1N, OffsetBandField, RadialBandField
+from vpf_sym.control.obstacles import Box, Ellipsoid
 from vpf_sym.exceptions import VpfError
 
 _TWO_PI = 2.0 * np.pi
@@ -111,6 +114,47 @@ def radial_sample(fld: RadialBandField, x) -> SimpleNamespace:
     v1 = _shell(n, clip(r, R, R + delta), R, R + delta)
     a = R + float(fld.delta_d)
     v2 = ca.if_else(r <= a, 1.0, _shell(n, clip(r, a, R + delta), a, R + delta))
+    qt, chi, eta = nd_lac(fld, x, e, q)
+    return SimpleNamespace(q=q, Qn=e, V2n=v2, V2t=ca.fmin(1.0, 2.0 * v1), Qt=qt, chi_T=chi,
+                           eta=eta)
+
+
+def _box_closest(region: Box, x):
+    """``Box._closest`` at one point: ``(q_n, e_n)`` SX (clip outside; nearest face inside,
+    first minimum as ``np.argmin``)."""
+    n = region.dim
+    lo, hi = (np.asarray(b, dtype=float) for b in (region.lower, region.upper))
+    d = x - clip(x, lo, hi)
+    dist = _norm(d)
+    gaps = [x[j] - lo[j] for j in range(n)] + [hi[j] - x[j] for j in range(n)]
+    best, k = gaps[0], ca.SX(0.0)
+    for i in range(1, 2 * n):
+        take = gaps[i] < best
+        best, k = ca.if_else(take, gaps[i], best), ca.if_else(take, float(i), k)
+    axis = ca.if_else(k < n, k, k - n)
+    sign = ca.if_else(k < n, -1.0, 1.0)
+    e_in = ca.vertcat(*[ca.if_else(axis == j, sign, 0.0) for j in range(n)])
+    outside = dist > 0
+    e = ca.if_else(outside, d / ca.fmax(dist, 1e-300), e_in)
+    return ca.if_else(outside, dist, -best), e
+
+
+def offset_sample(fld: OffsetBandField, x) -> SimpleNamespace:
+    """``OffsetBandField.sample`` (N-D box or ellipsoid) at one point ``x`` (dim,) SX."""
+    if isinstance(fld.region, Box):
+        d, e = _box_closest(fld.region, x)
+    elif isinstance(fld.region, Ellipsoid):
+        from vpf_sym.control._sx_ellipse import ellipsoid_closest
+
+        d, e = ellipsoid_closest(fld.region, x)
+    else:
+        raise SymbolicUnsupportedError(
+            f"obstacle '{fld.region.name}': {fld.dim}-D {type(fld.region).__name__} fields "
+            "have no CasADi twin; supported: balls, boxes, ellipsoids")
+    q = d - float(fld.rho)
+    delta, dd = float(fld.delta), float(fld.delta_d)
+    v1 = clip(1.0 - q / delta, 0.0, 1.0)
+    v2 = 1.0 - clip((q - dd) / (delta - dd), 0.0, 1.0)
     qt, chi, eta = nd_lac(fld, x, e, q)
     return SimpleNamespace(q=q, Qn=e, V2n=v2, V2t=ca.fmin(1.0, 2.0 * v1), Qt=qt, chi_T=chi,
                            eta=eta)
@@ -219,9 +263,9 @@ def planar_sample(fld, x, tag: str) -> SimpleNamespace:
     """``PlanarBandField._sample1`` at one point ``x`` (2,) SX."""
     crv = fld.curve
     if not isinstance(crv, ArcLineCurve):
-        raise SymbolicUnsupportedError(
-            f"obstacle '{fld.region.name}': 2-D {type(crv).__name__} fields (Newton projection "
-            "onto an ellipse) have no CasADi twin; supported: boxes, polygons, balls")
+        from vpf_sym.control._sx_ellipse import ellipse_sample
+
+        return ellipse_sample(fld, x, tag)
     t1 = PlanarTables(fld.grid1, f"{tag}_v1n")
     t2 = PlanarTables(fld.grid2, f"{tag}_v2n")
     s, q, nx, ny, kap = _project1(crv, x[0], x[1])
@@ -279,3 +323,46 @@ def _sigma1(fld, s, q, tag: str):
     t = ca.fmin(dmin / float(lac.width), 1.0)
     fade = t * t * t * (t * (6.0 * t - 15.0) + 10.0)
     return ca.if_else(plus, -fade, fade)
+
+
+# ---- scipy RectBivariateSpline (for tables stored as splines) -----------------------------
+def _basis(t: np.ndarray, k: int, x, tag: str):
+    """Span ``l`` (``t[l] <= x < t[l+1]``, ``k <= l <= n - k - 2``) and the ``k + 1`` nonzero
+    B-splines at ``x`` by FITPACK's ``fpbspl`` recursion (same operations)."""
+    n = len(t)
+    tab = lookup1(f"{tag}_knots", t)
+    cnt = ca.SX(0.0)
+    for tv in t[k + 1 : n - k - 1]:
+        cnt = cnt + ca.if_else(tv <= x, 1.0, 0.0)
+    l = k + cnt  # noqa: E741 - FITPACK's name
+    h = [ca.SX(1.0)]
+    for j in range(1, k + 1):
+        hh = list(h)
+        h = [ca.SX(0.0)] * (j + 1)
+        for i in range(1, j + 1):
+            tli, tlj = tab(l + i), tab(l + i - j)
+            same = tli == tlj
+            f = hh[i - 1] / ca.if_else(same, 1.0, tli - tlj)
+            h[i - 1] = h[i - 1] + ca.if_else(same, 0.0, f * (tli - x))
+            h[i] = ca.if_else(same, 0.0, f * (x - tlj))
+    return l, h
+
+
+def rect_spline(spl, x, y, tag: str):
+    """Value of a scipy ``RectBivariateSpline`` at SX ``(x, y)`` (FITPACK ``fpbisp``: the point
+    is clamped to the knot box; coefficients ``c`` are row-major over (x, y))."""
+    tx, ty, c = (np.asarray(a, dtype=float) for a in spl.tck)
+    kx, ky = (int(d) for d in spl.degrees)
+    nx, ny = len(tx) - kx - 1, len(ty) - ky - 1
+    coef = lookup2(f"{tag}_coef", c.reshape(nx, ny))
+    xc = clip(x, float(tx[kx]), float(tx[nx]))
+    yc = clip(y, float(ty[ky]), float(ty[ny]))
+    lx, hx = _basis(tx, kx, xc, f"{tag}_x")
+    ly, hy = _basis(ty, ky, yc, f"{tag}_y")
+    out = ca.SX(0.0)
+    for i in range(kx + 1):
+        row = ca.SX(0.0)
+        for j in range(ky + 1):
+            row = row + coef(ca.vertcat(lx - kx + i, ly - ky + j)) * hy[j]
+        out = out + row * hx[i]
+    return out

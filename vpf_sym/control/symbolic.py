@@ -16,10 +16,11 @@ kinematics versus the SX twin). :func:`export_controller` generates library C co
 ``main``) with a header, plus ``controller.json`` and ``README.md`` stating the scenario, the
 gains and the C signature.
 
-Supported: modes ``free``, ``spf``, ``vpf``, ``blind``; ball fields in any dimension (with the
-N-D LAC, projected or skew); 2-D boxes and polygons (BEM tables on line-arc curves). Not
-supported (raises :class:`SymbolicUnsupportedError`): 2-D ellipses and N-D boxes/ellipsoids
-(their nearest-point maps use iterative solvers), and peer control methods.
+Supported: modes ``free``, ``spf``, ``vpf``, ``blind``; balls in any dimension (exact shell
+fields), N-D boxes and ellipsoids (offset fields), with the N-D LAC (projected or skew); 2-D
+boxes, polygons and ellipses (BEM tables). The ellipse/ellipsoid nearest point is the numeric
+code's Newton solve unrolled for its full iteration budget (the same stopping rule freezes it).
+Not supported (raises :class:`SymbolicUnsupportedError`): peer control methods.
 """
 
 from __future__ import annotations
@@ -34,12 +35,13 @@ import numpy as np
 from vpf_sym.control._sx_fields import (
     SymbolicUnsupportedError,
     clip,
+    offset_sample,
     planar_sample,
     radial_sample,
     smoothstep,
 )
 from vpf_sym.control.controller import Controller, build_controller
-from vpf_sym.control.fields import RadialBandField
+from vpf_sym.control.fields import OffsetBandField, RadialBandField
 from vpf_sym.control.steering import ObstacleSteering
 
 __all__ = ["SymbolicUnsupportedError", "build_symbolic_controller", "export_controller"]
@@ -54,9 +56,11 @@ def _sample(steer: ObstacleSteering, x, tag: str):
         return radial_sample(fld, x)
     if hasattr(fld, "curve") and fld.dim == 2:
         return planar_sample(fld, x, tag)
+    if isinstance(fld, OffsetBandField):
+        return offset_sample(fld, x)
     raise SymbolicUnsupportedError(
         f"obstacle '{fld.region.name}': {type(fld).__name__} ({type(fld.region).__name__}, "
-        f"{fld.dim}-D) has no CasADi twin; supported: balls (any N), 2-D boxes and polygons")
+        f"{fld.dim}-D) has no CasADi twin")
 
 
 def _force2(steer: ObstacleSteering, smp, v):

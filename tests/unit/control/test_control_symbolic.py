@@ -14,7 +14,7 @@ import pytest
 
 from vpf_sym.control import Controller, ObstacleSteering, build_controller
 from vpf_sym.control._ik import try_inverse_kinematics
-from vpf_sym.control.fields import NdLac, RadialBandField
+from vpf_sym.control.fields import NdLac, OffsetBandField, RadialBandField
 from vpf_sym.control.symbolic import (
     SymbolicUnsupportedError,
     build_symbolic_controller,
@@ -38,10 +38,10 @@ def _ctrl(name: str):
 
 
 @pytest.fixture(scope="module")
-def ur5_reduced():
-    """ur5-ball with the N-D LAC attached by hand (the full "vpf" build classifies Gamma by
-    closed-loop rollouts, ~70 s here): same field, PD with gravity, gains; the partition
-    labels Gamma_T as the half facing the target; clamp on, so [9] is exercised too."""
+def ur5_variants():
+    """Variants of ur5-ball the built-in does not exercise, with the N-D LAC attached by hand
+    (same field, PD with gravity, gains; Gamma_T = the half facing the target): the
+    projected and the skew LAC with the clamp [9] on, and the N-D blind LAC."""
     sc = load_scenario("ur5-ball", check=False)
     sc = dataclasses.replace(sc, steering=dataclasses.replace(sc.steering, mode="spf"))
     robot = check_scenario(sc)
@@ -68,6 +68,25 @@ def ur5_reduced():
     blind = ObstacleSteering(s.obstacle, fld, "blind", s.gains, robot, "joint", 6, None,
                              sense=-1.0, plane=np.stack([g, b]))
     out["blind"] = (sc, Controller("blind", spf.pd, (blind,), robot, "joint", 6, None))
+    # a 6-D box (offset field, rounded by rho) with the projected LAC
+    box = Obstacle("box", 0.25, lower=tuple(c - 0.2), upper=tuple(c + 0.3), name="box6")
+    sc_box = dataclasses.replace(sc, obstacles=(box,))
+    sb = build_controller(sc_box, robot).steering[0]
+    foot = np.clip(c + 3.0 * dirs, box.lower, box.upper)
+    lac = NdLac(foot[0], foot[1], "projected", foot, labels, 0.5 * R, 0.05,
+                g=sb.field.region.normal(foot[:1])[0])
+    st = ObstacleSteering(box, sb.field.with_lac(lac), "vpf", sb.gains, robot, "joint", 6, None)
+    out["box"] = (sc_box, Controller("vpf", spf.pd, (st,), robot, "joint", 6, None))
+    # a 6-D ellipsoid (offset field, Newton nearest point) with the skew LAC
+    ell = Obstacle("ellipsoid", 0.2, center=tuple(c), semi_axes=(0.3, 0.2, 0.25, 0.2, 0.3, 0.2),
+                   name="ell6")
+    sc_ell = dataclasses.replace(sc, obstacles=(ell,))
+    se = build_controller(sc_ell, robot).steering[0]
+    a = np.asarray(ell.semi_axes)
+    lac = NdLac(c + a * g, c - a * g, "skew", c + a * dirs, labels, 0.5 * R, 0.05, g=g,
+                skew=np.outer(b, g) - np.outer(g, b))
+    st = ObstacleSteering(ell, se.field.with_lac(lac), "vpf", se.gains, robot, "joint", 6, None)
+    out["ellipsoid"] = (sc_ell, Controller("vpf", spf.pd, (st,), robot, "joint", 6, None))
     return out
 
 
@@ -85,6 +104,18 @@ def band_points(steer, rng, m: int) -> np.ndarray:
         u = rng.normal(size=(m, fld.dim))
         u /= np.linalg.norm(u, axis=1)[:, None]
         x = np.asarray(fld.region.center) + (fld.region.radius + q)[:, None] * u
+    elif isinstance(fld, OffsetBandField) and hasattr(fld.region, "semi_axes"):
+        a, c = np.asarray(fld.region.semi_axes), np.asarray(fld.region.center)
+        u = rng.normal(size=(m, fld.dim))
+        p = c + a * u / np.linalg.norm(u, axis=1)[:, None]  # on the surface
+        nrm = (p - c) / a**2
+        x = p + (fld.rho + q)[:, None] * nrm / np.linalg.norm(nrm, axis=1)[:, None]
+    elif isinstance(fld, OffsetBandField):  # off a random face point along its normal
+        lo, hi = np.asarray(fld.region.lower), np.asarray(fld.region.upper)
+        x = rng.uniform(lo, hi, (m, fld.dim))
+        axis, side = rng.integers(0, fld.dim, m), rng.integers(0, 2, m)
+        x[np.arange(m), axis] = np.where(side == 1, hi[axis] + fld.rho + q,
+                                         lo[axis] - fld.rho - q)
     else:
         x = fld.curve.point(rng.uniform(0.0, fld.curve.period, m), q)
     lo, hi = steer.bbox
@@ -150,16 +181,27 @@ def _check(sc, ctrl, seed):
     assert active <= 0.9 * len(qs), f"{sc.name}: {active} states in a band, too few outside"
 
 
-@pytest.mark.parametrize("seed, name", [(6, "paper-fig6"), (7, "paper-fig7"), (8, "paper-fig8")])
-def test_twin_matches_paper_controllers(seed, name):
+@pytest.mark.parametrize("seed, name", [(6, "paper-fig6"), (7, "paper-fig7"), (8, "paper-fig8"),
+                                        (9, "ur5-ball")])
+def test_twin_matches_builtin_controllers(seed, name):
     sc, ctrl = _ctrl(name)
     _check(sc, ctrl, seed)
 
 
-@pytest.mark.parametrize("variant", ["projected", "skew", "blind"])
-def test_twin_matches_ur5_ball_reduced(ur5_reduced, variant):
-    sc, ctrl = ur5_reduced[variant]
+@pytest.mark.parametrize("variant", ["projected", "skew", "blind", "box", "ellipsoid"])
+def test_twin_matches_ur5_ball_variants(ur5_variants, variant):
+    sc, ctrl = ur5_variants[variant]
     _check(sc, ctrl, seed=len(variant))
+
+
+@pytest.mark.parametrize("seed, mode", [(21, "blind"), (22, "vpf")])
+def test_twin_matches_planar_ellipse(seed, mode):
+    """fig6's arm round a 2-D ellipse: Newton projection, periodic tables, np.interp LAC."""
+    sc = load_scenario("paper-fig6", check=False)
+    ell = Obstacle("ellipsoid", 0.3, center=(1.8, 1.0), semi_axes=(0.6, 0.25), name="ell")
+    sc = dataclasses.replace(sc, name=f"ellipse-{mode}", obstacles=(ell,),
+                             steering=dataclasses.replace(sc.steering, mode=mode))
+    _check(sc, build_controller(sc, check_scenario(sc)), seed)
 
 
 def test_free_mode_is_the_pd():
@@ -171,14 +213,55 @@ def test_free_mode_is_the_pd():
         np.testing.assert_array_equal(np.asarray(f(q, dq)).ravel(), ctrl(q, dq))
 
 
-def test_unsupported_parts_raise_one_line(ur5_reduced):
-    sc, ctrl = ur5_reduced["projected"]
-    box = Obstacle("box", 0.2, lower=(0.8,) + sc.target[1:], upper=(1.2,) + tuple(
-        t + 0.3 for t in sc.target[1:]), name="nd-box")
-    sc_box = dataclasses.replace(sc, obstacles=(box,))
-    ctrl_box = build_controller(sc_box, ctrl.robot)
-    with pytest.raises(SymbolicUnsupportedError, match="nd-box.*OffsetBandField") as e:
-        build_symbolic_controller(ctrl_box)
-    assert isinstance(e.value, VpfError) and "\n" not in str(e.value)
-    with pytest.raises(SymbolicUnsupportedError, match="no CasADi twin"):
+def test_unsupported_parts_raise_one_line(ur5_variants):
+    from scipy.interpolate import RectBivariateSpline
+
+    _, ctrl = ur5_variants["projected"]
+    with pytest.raises(SymbolicUnsupportedError, match="control method 'apf'") as e:
         build_symbolic_controller(dataclasses.replace(ctrl, mode="apf"))
+    assert isinstance(e.value, VpfError) and "\n" not in str(e.value)
+    steer = dataclasses.replace(ctrl.steering[0], mode="apf")
+    with pytest.raises(SymbolicUnsupportedError, match="steering mode 'apf'"):
+        build_symbolic_controller(dataclasses.replace(ctrl, steering=(steer,)))
+    # a planar field whose table is not a PiecewiseGrid (e.g. a scipy spline) is named
+    _, fig6 = _ctrl("paper-fig6")
+    s = fig6.steering[0]
+    spl = RectBivariateSpline(np.arange(5.0), np.arange(4.0), np.ones((5, 4)))
+    fld = dataclasses.replace(s.field, grid1=spl)
+    with pytest.raises(SymbolicUnsupportedError, match="RectBivariateSpline"):
+        build_symbolic_controller(dataclasses.replace(
+            fig6, steering=(dataclasses.replace(s, field=fld),)))
+
+
+@pytest.mark.parametrize("kx, ky", [(3, 3), (1, 3), (3, 1)])
+def test_rect_spline_twin_matches_scipy(kx, ky):
+    """SX de Boor evaluation of a scipy RectBivariateSpline (tables stored as splines): same
+    FITPACK recursion, so values agree to rounding; derivatives by SX differentiation agree to
+    rounding of the (different but exact) derivative formula: both within REL_TOL of the
+    data scale. Points include grid lines (knots) and points outside the box (clamped)."""
+    from scipy.interpolate import RectBivariateSpline
+
+    from vpf_sym.control._sx_fields import rect_spline
+
+    rng = np.random.default_rng(kx + 10 * ky)
+    xg, yg = np.linspace(0.0, 1.0, 11), np.sort(rng.uniform(0.0, 2.0, 8))
+    spl = RectBivariateSpline(xg, yg, rng.normal(size=(11, 8)), kx=kx, ky=ky)
+    X = ca.SX.sym("x", 2)
+    e = rect_spline(spl, X[0], X[1], "t")
+    f = ca.Function("f", [X], [e, ca.jacobian(e, X)])
+    pts = rng.uniform([-0.2, yg[0] - 0.2], [1.2, yg[-1] + 0.2], (400, 2))
+    pts[:40, 0] = xg[rng.integers(0, 11, 40)]
+    pts[40:80, 1] = yg[rng.integers(0, 8, 40)]
+    vals = np.array([float(f(p)[0]) for p in pts])
+    scale = np.max(np.abs(spl.get_coeffs()))
+    ref = spl.ev(pts[:, 0], pts[:, 1])
+    assert np.max(np.abs(vals - ref)) <= REL_TOL * scale
+    inside = ((pts[:, 0] > 0) & (pts[:, 0] < 1) & (pts[:, 1] > yg[0]) & (pts[:, 1] < yg[-1])
+              & ~np.isin(pts[:, 0], xg) & ~np.isin(pts[:, 1], yg))
+    grads = np.array([np.asarray(f(p)[1]).ravel() for p in pts[inside]])
+    h = min(np.min(np.diff(xg)), np.min(np.diff(yg)))  # derivatives scale like 1/h
+    for axis, (dx, dy) in enumerate(((1, 0), (0, 1))):
+        if (kx, ky)[axis] < 2:  # FITPACK's pardeu needs order < degree
+            continue
+        ref_d = spl(pts[inside, 0], pts[inside, 1], dx=dx, dy=dy, grid=False)
+        assert np.max(np.abs(grads[:, axis] - ref_d)) <= REL_TOL * scale / h
