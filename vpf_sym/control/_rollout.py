@@ -64,10 +64,10 @@ class BatchDynamics:
         return X, J[:, : self.dim]
 
 
-def ppc_force(field, gains: dict, X: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """SPF (PPC-only) force ``F`` (k, dim) of :class:`ObstacleSteering` and its damping
-    Jacobian ``dF/dv`` (k, dim, dim) (inward motion only, see the module docstring)."""
-    smp = field.sample(X)
+def ppc_force(field, gains: dict, smp, V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """SPF (PPC-only) force ``F`` (k, dim) of :class:`ObstacleSteering` from the field sample
+    ``smp`` at the points, and its damping Jacobian ``dF/dv`` (k, dim, dim) (inward motion
+    only, see the module docstring)."""
     Qn = smp.Qn
     vn = np.sum(Qn * V, axis=1)
     inside = smp.q < field.delta
@@ -87,8 +87,9 @@ def rollout(robot, q0: np.ndarray, pd, field, gains: dict, space: str, dim: int,
         q0: (k, nq) initial configurations (at rest).
         pd: the :class:`~vpf_sym.control.pd.PDController` (diagonal ``kp``, ``kd``).
         field, gains: the obstacle's band field and its steering gains (PPC only).
-        stop: ``stop(X, V, dt) -> codes`` (k,) int on field points and velocities: 0 =
-            continue, else a final code (rows already stopped are ignored).
+        stop: ``stop(X, V, q_n, dt) -> codes`` (k,) int on field points, velocities and band
+            coordinates after each step: 0 = continue, else a final code (rows already
+            stopped are ignored).
     Returns:
         (k,) final codes (0 where the horizon ended first), final ``Q``, ``dQ`` (k, nq).
     """
@@ -99,13 +100,18 @@ def rollout(robot, q0: np.ndarray, pd, field, gains: dict, space: str, dim: int,
     dyn = BatchDynamics(robot, space, dim, frame, k)
     kp, kd, target = np.asarray(pd.kp), np.asarray(pd.kd), np.asarray(pd.target)
     eye = np.eye(n)
-    for _ in range(int(np.ceil(horizon / dt))):
-        act = code == 0
-        if not np.any(act):
-            break
+    n_steps = int(np.ceil(horizon / dt))
+    for step in range(n_steps + 1):
         X, J = dyn.point(Q)
         V = dQ if J is None else np.einsum("kij,kj->ki", J, dQ)
-        F, dF = ppc_force(field, gains, X, V)
+        smp = field.sample(X)  # one sample per step: the stop test of the last step and the force
+        if step:
+            act = code == 0
+            code = np.where(act, stop(X, V, smp.q, dt), code)
+        act = code == 0
+        if step == n_steps or not np.any(act):
+            break
+        F, dF = ppc_force(field, gains, smp, V)
         U = -kp * (Q - target) - kd * dQ
         if pd.robot is not None:
             U = U + dyn.gravity(Q)
@@ -118,8 +124,4 @@ def rollout(robot, q0: np.ndarray, pd, field, gains: dict, space: str, dim: int,
         ddv = np.linalg.solve(M, dt * (U - dyn.bias(Q, dQ))[..., None])[..., 0]
         dQ = np.where(act[:, None], dQ + ddv, dQ)
         Q = np.where(act[:, None], Q + dt * dQ, Q)
-        X, J = dyn.point(Q)
-        V = dQ if J is None else np.einsum("kij,kj->ki", J, dQ)
-        new = stop(X, V, dt)
-        code = np.where(act, new, code)
     return code, Q, dQ

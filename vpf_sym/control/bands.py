@@ -9,6 +9,12 @@ from ``Gamma``; ``Gamma_delta_d`` at ``delta_d`` (default ``INNER * delta``).
 :func:`band_field` returns the cached :class:`~vpf_sym.control.fields.BandField` of one
 obstacle: the cache key is the obstacle's geometry and band parameters, so adding or deleting
 an obstacle rebuilds only that obstacle's fields.
+
+3-D boxes and ellipsoids get distance-based fields by default (``OffsetBandField``: ``Q_n =
+e_n``, not harmonic) and the harmonic BEM fields of :mod:`~vpf_sym.control._spatial` with
+``HARMONIC_3D = True`` (opt-in: ~10-15 s of BEM per obstacle, ~0.5 ms per field evaluation,
+``Q_n`` within ~3e-2 of the direct BEM for ellipsoids, ~0.2 at rounded box edges). N >= 4:
+distance-based only.
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ import numpy as np
 
 from vpf_sym.control._curve2d import ArcLineCurve, EllipseCurve
 from vpf_sym.control._planar import build_planar_field
+from vpf_sym.control._spatial import build_spatial_field
 from vpf_sym.control.fields import BandField, OffsetBandField, RadialBandField
 from vpf_sym.control.obstacles import Ball, Box, Ellipsoid, Polygon, Region, region_from_obstacle
 from vpf_sym.exceptions import GeometryError
@@ -26,6 +33,9 @@ __all__ = ["FIELD_CACHE", "INNER", "ROUNDING", "band_field", "band_params", "cle
 INNER = 0.4  # default delta_d / delta
 ROUNDING = 0.1  # rho / delta for boxes and polygons
 FILLET = 2.0  # reentrant-corner fillet radius / delta (> 1: chart covers the band)
+
+HARMONIC_3D = False  # 3-D boxes/ellipsoids: BEM fields (_spatial) instead of distance-based
+ROUNDING_3D = 0.5  # rho / delta for 3-D boxes with BEM fields (sharper edges need finer tables)
 
 FIELD_CACHE: dict[tuple, BandField] = {}
 
@@ -57,6 +67,7 @@ def _key(obstacle, dim: int) -> tuple:
     return (
         obstacle.shape, dim, obstacle.lower, obstacle.upper, obstacle.center, obstacle.radius,
         obstacle.semi_axes, obstacle.vertices, float(obstacle.band), obstacle.inner,
+        HARMONIC_3D and dim == 3,
     )
 
 
@@ -123,5 +134,8 @@ def _build(region: Region, delta: float, dd: float, key: tuple) -> BandField:
         return build_planar_field(region, curve, delta, dd, rho, key=key)
     if isinstance(region, Polygon):  # pragma: no cover - polygons are 2-D
         raise GeometryError(f"obstacle '{region.name}': polygons are 2-D")
+    if HARMONIC_3D and region.dim == 3:
+        rho3 = ROUNDING_3D * delta if isinstance(region, Box) else 0.0
+        return build_spatial_field(region, delta, dd, rho3, key=key)
     rho = ROUNDING * delta if isinstance(region, Box) else 0.0
     return OffsetBandField(region, delta, dd, rho=rho, key=key)

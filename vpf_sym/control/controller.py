@@ -18,13 +18,13 @@ from vpf_sym.control import partition as _part
 from vpf_sym.control.bands import FIELD_CACHE, band_field
 from vpf_sym.control.check import check_scene, field_point
 from vpf_sym.control.fields import NdLac, RadialBandField, blind_direction
-from vpf_sym.control.obstacles import region_from_obstacle
 from vpf_sym.control.gains import (
     default_gains,
     explicit_gains,
     gains_from_certificate,
     refine_alpha2,
 )
+from vpf_sym.control.obstacles import region_from_obstacle
 from vpf_sym.control.pd import PDController
 from vpf_sym.control.steering import ObstacleSteering
 from vpf_sym.exceptions import ScenarioError

@@ -7,9 +7,11 @@ Field space is task space (gripper position) or joint space. Three kinds, chosen
   ``V2n`` from boundary elements in the band, tabulated on a grid in normal coordinates.
 * :class:`RadialBandField` (ball, any N): the exact shell solutions ``A + B r^(2-N)``
   (``A + B ln r`` in 2-D), which the BEM reproduces (tested).
-* :class:`OffsetBandField` (box/ellipsoid with N >= 3): distance-based fields (``Q_n = e_n``,
-  ``V1n = C (1 - q_n/delta)``, linear ``V2n`` ramp): not harmonic, documented approximation
-  (a BEM mesh of an N-D surface is not built).
+* :class:`OffsetBandField` (box/ellipsoid with N >= 3, the default): distance-based fields
+  (``Q_n = e_n``, ``V1n = C (1 - q_n/delta)``, linear ``V2n`` ramp): not harmonic, a
+  documented approximation. In 3-D the harmonic BEM fields of
+  :class:`~vpf_sym.control._spatial.SpatialBandField` are opt-in (``bands.HARMONIC_3D``); no
+  N >= 4 surface mesh is built.
 
 Common to all: ``V2t = min(1, 2 V1n/C)``, which *is* the harmonic function of (28) (1 on
 ``Gamma`` and on ``Gamma' = {V1n = C/2}``, 0 on ``Gamma_delta``) by uniqueness; the band

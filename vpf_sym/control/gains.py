@@ -8,16 +8,22 @@
   ~100 rad/s): ``v_bar`` its peak field speed, ``v_bar_n`` its peak inward normal speed in the
   band, ``K_bar`` its peak kinetic energy.
 * ``alpha1 >= (1+margin) sup (-phi_n)_+ / m`` over points of ``A_delta_d`` x velocities
-  (task: ``|v| <= v_bar``; joint: ``dq^T D dq <= 2 K_bar``), ``phi_n = e_n^T f_x + v^T
-  grad^2 q_n v``, ``m = e_n^T J D^-1 J^T e_n``, plus the LAC coupling ``alpha2 |P_n Lambda^-1
-  e_n| / m``. The sup of the ratio satisfies (13a) pointwise like [8a]'s ``sup(-phi_n)_+ /
-  inf m`` but is far smaller for arms with light distal links (ur5: 1e2 instead of 1e6).
+  ``|v| <= v_bar`` (task: field velocity; joint: ``|dq|``, the set of [8a]; the kinetic-energy
+  ellipsoid used before let light wrists spin at tens of rad/s and gave alpha1 ~ 5e4 on the
+  ur5), ``phi_n = e_n^T f_x + v^T grad^2 q_n v``, ``m = e_n^T J D^-1 J^T e_n``. The sup of the
+  ratio satisfies (13a) pointwise like [8a]'s ``sup(-phi_n)_+ / inf m`` but is far smaller
+  for arms with light distal links. For "vpf"/"blind" (:func:`refine_alpha2`) the LAC's own
+  normal push ``alpha2 V2t (1-chi_T) (-e_n^T Lambda^-1 t)_+ / m`` (MATH.md [7], ``u_t`` in
+  ``phi_n``) is added pointwise with the built LAC direction ``t``.
 * ``c_qdot = (1+margin) v_bar_n / (delta_d a_min inf m)`` ([8b], ``a = 1``).
 * ``alpha2 = (1+margin) sup (-t^T f_x(q, 0))_+ / (V2t(q_n*) t^T Lambda^-1 t)`` over the rest
   states (Gamma samples whose drift points inward, at the normal rest level ``q_n*``:
   ``alpha1 V2n m = (-phi_n)_+``), ``t`` the LAC direction there where the LAC is on
   (:func:`refine_alpha2`, once the LAC is built) or, before, the worst case ``t = -P_n f_x``
-  ([11]-[12] with ``B = t^T Lambda^-1 t``, at the level where the motion rests).
+  ([11]-[12] with ``B = t^T Lambda^-1 t``, at the level where the motion rests, MATH.md §6
+  numerical certificate; no floor on ``V2t``). ``alpha1`` moves that level, so
+  :func:`refine_alpha2` iterates the pair to a fixed point. N-D samples of Gamma always
+  include the feet of :func:`key_points` (start, band entry of the PD-only path).
 """
 
 from __future__ import annotations
@@ -25,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 
 from vpf_sym.control._ik import try_inverse_kinematics
-from vpf_sym.control.fields import BandField, OffsetBandField, RadialBandField
+from vpf_sym.control.fields import BandField, RadialBandField
 from vpf_sym.exceptions import CertificationError, ScenarioError
 
 __all__ = [
@@ -50,7 +56,7 @@ def gamma_project(field: BandField, x) -> tuple[np.ndarray, np.ndarray]:
         u = np.where((nrm > 0)[:, None], u / np.maximum(nrm, 1e-300)[:, None], np.eye(len(c))[0])
         return c + field.region.radius * u, u
     _, p, n = field.region.closest(x)
-    rho = field.rho if isinstance(field, OffsetBandField) else 0.0
+    rho = float(getattr(field, "rho", 0.0))
     return p + rho * n, n
 
 

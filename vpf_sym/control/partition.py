@@ -15,6 +15,10 @@ the motion meets Gamma_0) and walking away from ``xi_r`` along the longer arc, t
 Gamma_0 sample (2-D); in N-D the Gamma_0 sample farthest from ``xi_r``. Both are overridable
 from the scenario (``Obstacle.xi_r``, ``Obstacle.xi_n``).
 
+N-D: the samples of Gamma always include the feet of the start's field point and of the
+point where the PD-only motion first enters the band (``gains.key_points``): random samples
+once missed the small patch where the SPF stalls.
+
 Release level: released *on* Gamma, the full-strength PPC launches the motion through the band
 and the overshoot decides the class, not the rest state an arriving motion reaches (at the
 outer edge of the band, where ``alpha1 V2n m`` balances the drift); releasing at ``0.9 delta``
@@ -80,8 +84,7 @@ def classify(field: BandField, gains: dict, scenario, robot, pd, space, dim, fra
               else robot.fk(np.asarray(scenario.target, dtype=float), frame)[:dim])
     rest_time = np.zeros(len(Q0))
 
-    def stop(X, V, dt):
-        q = field.signed_distance(X)
+    def stop(X, V, q, dt):
         out = np.zeros(len(X), dtype=int)
         near_goal = np.linalg.norm(X - x_goal, axis=1) < 0.5 * field.delta
         out[(q >= FAR * field.delta) | near_goal] = 1

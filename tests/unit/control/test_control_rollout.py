@@ -60,7 +60,7 @@ def test_semi_implicit_step_is_first_order(ur5):
 
     ref = solve_ivp(rhs, (0, 1.0), np.r_[q0[0], np.zeros(6)], rtol=1e-10, atol=1e-12).y[:6, -1]
 
-    def never(X, V, dt):
+    def never(X, V, q, dt):
         return np.zeros(len(X), dtype=int)
 
     errs = []

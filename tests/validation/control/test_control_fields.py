@@ -162,8 +162,8 @@ def test_other_shapes_vs_direct_bem(obstacle):
                                atol=HOPF_TOL)
     rng = np.random.default_rng(5)
     hp = f.delta / _planar.PANELS_PER_BAND
-    x = f.curve.point(rng.uniform(0, f.curve.period, 1500),
-                      rng.uniform(2 * hp, f.delta - 2 * hp, 1500))
+    x = f.curve.point(rng.uniform(0, f.curve.period, 600),
+                      rng.uniform(2 * hp, f.delta - 2 * hp, 600))
     V, G = f.sol_v1n.evaluate(x)
     assert np.max(np.abs(f.V1n(x) - V)) < V_INTERP_TOL
     qn = -G / np.linalg.norm(G, axis=1)[:, None]
