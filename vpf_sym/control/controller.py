@@ -186,9 +186,11 @@ def _steered(scenario, robot, mode: str) -> Controller:
 
 
 def _with_lac(scenario, robot, pd, fld, gains, space, dim, frame, o):
-    key = (fld.key, "lac", getattr(robot, "name", ""), tuple(scenario.start),
-           tuple(scenario.target), str(scenario.pd), tuple(sorted(gains.items())), o.xi_r, o.xi_n,
-           scenario.steering.lac)
+    # everything the partition depends on: the robot as built (spec includes options such as
+    # the polar mass), the field space, the PD and the gains
+    key = (fld.key, "lac", getattr(robot, "spec", getattr(robot, "name", "")), space, frame,
+           tuple(scenario.start), tuple(scenario.target), str(scenario.pd),
+           tuple(sorted(gains.items())), o.xi_r, o.xi_n, scenario.steering.lac)
     hit = FIELD_CACHE.get(key)
     if hit is not None:
         return hit

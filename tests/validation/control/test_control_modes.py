@@ -141,3 +141,19 @@ def test_free_mode_clearances_one_per_obstacle(polar):
         if d_box > 0:
             assert abs(c[0] - d_box) < 1e-12
         assert abs(c[1] - (np.linalg.norm(x - [2.0, 2.5]) - 0.2)) < 1e-12
+
+
+def test_lac_cache_distinguishes_robot_options(polar):
+    """The Gamma_T/Gamma_0 partition depends on the dynamics, so a heavier polar arm must not
+    reuse the LAC field cached for the 1 kg arm (the geometry-only fields may be shared)."""
+    import vpf_sym.robots as robots
+
+    sc = Scenario(robot="polar", start=START, target=TARGET, obstacles=(SLAB,),
+                  steering=Steering(mode="vpf", gains=(("alpha1", 2.0), ("c_qdot", 3.0),
+                                                       ("alpha2", 4.0))))
+    light = build_controller(sc, polar).steering[0].field
+    heavy_robot = robots.load("polar", mass=3.0)
+    heavy = build_controller(sc, heavy_robot).steering[0].field
+    again = build_controller(sc, polar).steering[0].field
+    assert again is light
+    assert heavy is not light
