@@ -167,7 +167,7 @@ def eval_speed(kind: str, m: int = 10_000, scale: int = 1) -> dict:
     rng = np.random.default_rng(1)
     pts = rng.uniform(-2, 2, (6 * m, dim))
     lv = dom.level(pts)
-    out = {"elements": dom.size}
+    out: dict[str, float] = {"elements": dom.size}
     for label, sel in (("all", lv < -1e-3), ("far", lv < -5 * max(b.h for b in dom.boundaries))):
         p = pts[sel][:m]
         out[label + "_n"] = len(p)
@@ -180,6 +180,7 @@ def eval_speed(kind: str, m: int = 10_000, scale: int = 1) -> dict:
 
 
 def nd_solve(dim: int, res: int) -> dict:
+    """N-D shell 1 < r < 2: radial ``A + B r^(2-N)`` and ``Phi(x - x0)``, x0 inside the hole."""
     z = np.zeros(dim)
     t0 = time.perf_counter()
     dom = bem.Domain(outer=bem.sphere(z, 2.0, res), holes=[bem.sphere(z, 1.0, res)])
@@ -188,16 +189,61 @@ def nd_solve(dim: int, res: int) -> dict:
     b = 1.0 / (1.0 - 2.0 ** (2 - dim))
     p = shell_points(dim, 200, 1.4, 1.6)
     exact = -b * 2.0 ** (2 - dim) + b * np.linalg.norm(p, axis=1) ** (2 - dim)
-    return {"unknowns": dom.size, "setup": t1 - t0, "error": _rel(sol.potential(p), exact)}
+    x0 = np.zeros(dim)
+    x0[:2] = [0.3, -0.2]
+    f = lambda q: bem.fundamental(q - x0)  # noqa: E731
+    fund = bem.solve(dom, dirichlet=f)
+    return {"unknowns": dom.size, "setup": t1 - t0, "error": _rel(sol.potential(p), exact),
+            "fund_error": _rel(fund.potential(p), f(p))}  # fmt: skip
+
+
+def large_shell(freq: int, method: str = "gmres") -> dict:
+    """The 3-D shell at ``40 freq^2`` unknowns (freq 22: 19,360), with peak memory (issue 3).
+
+    Peak resident memory from ``resource.getrusage`` (kB on Linux) covers the whole process.
+    """
+    import resource
+
+    pts = shell_points(3, 1000, 1.2, 1.8)
+    t0 = time.perf_counter()
+    dom = bem.Domain(
+        outer=bem.sphere([0, 0, 0], 2.0, freq), holes=[bem.sphere([0, 0, 0], 1.0, freq)]
+    )
+    sol = bem.solve(dom, dirichlet=shell_u, method=method)
+    t1 = time.perf_counter()
+    v = sol.potential(pts)
+    t2 = time.perf_counter()
+    d = sol.diagnostics
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20  # GiB
+    return {"unknowns": d.unknowns, "assembly": d.assembly_seconds, "solve": d.solve_seconds,
+            "method": d.method, "iterations": d.iterations, "residual": d.residual,
+            "total": t1 - t0, "eval": t2 - t1, "error": _rel(v, shell_u(pts)),
+            "peak_gib": peak}  # fmt: skip
+
+
+def _print_large(freq: int) -> None:
+    r = large_shell(freq)
+    print("## 3-D shell at the largest size (GMRES, chunked assembly)\n")
+    print("| unknowns | assembly [s] | solve [s] | GMRES iterations | residual | evaluation of "
+          "1,000 points [s] | max error | peak memory [GiB] |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|")
+    print(f"| {r['unknowns']} | {r['assembly']:.0f} | {r['solve']:.0f} | {r['iterations']} | "
+          f"{r['residual']:.1e} | {r['eval']:.2f} | {r['error']:.1e} | "
+          f"{r['peak_gib']:.1f} |")  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="smallest sizes only (smoke run)")
     ap.add_argument("--no-peers", action="store_true", help="skip bempp-cl and panel-bie")
+    ap.add_argument("--large", type=int, metavar="FREQ", default=0,
+                    help="3-D shell only, 40 FREQ^2 unknowns (22: 19,360)")  # fmt: skip
     args = ap.parse_args(argv)
     print(f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}\n")  # fmt: skip
+    if args.large:
+        _print_large(args.large)
+        return 0
     freqs = [3] if args.quick else [4, 8, 11, 14, 18]
     pts3 = shell_points(3, 300 if args.quick else 1000, 1.2, 1.8)
     print("## 3-D shell, Dirichlet, icosphere meshes (time in s, error = max rel. |V - u|)\n")
@@ -219,8 +265,8 @@ def main(argv: list[str] | None = None) -> int:
     print("| code | unknowns | assembly + solve | evaluation | max error |")
     print("|---|---|---|---|---|")
     rng = np.random.default_rng(2)
-    r, a = rng.uniform(1.1, 1.9, 1000), rng.uniform(0, 2 * np.pi, 1000)
-    pts2 = np.stack([r * np.cos(a), r * np.sin(a)], axis=1)
+    rad, ang = rng.uniform(1.1, 1.9, 1000), rng.uniform(0, 2 * np.pi, 1000)
+    pts2 = np.stack([rad * np.cos(ang), rad * np.sin(ang)], axis=1)
     for n in [16, 32] if args.quick else [16, 32, 64, 128, 200]:
         rows = [("vpf_sym", vpf_annulus(n, pts2))]
         if not args.no_peers:
@@ -237,13 +283,15 @@ def main(argv: list[str] | None = None) -> int:
         e = eval_speed(kind, 200, 5) if args.quick else eval_speed(kind)
         print(f"| {kind} | {e['elements']} | {e['all_n']} | {e['all'] * 1e6:.1f} | {e['far_n']} | "
               f"{e['far'] * 1e6:.1f} |")  # fmt: skip
-    print("\n## N-D shells, radial solution, Dirichlet (error at 1.4 < r < 1.6)\n")
-    print("| N | resolution | unknowns | assembly + solve [s] | max error |")
-    print("|---|---|---|---|---|")
-    cases = [(4, 2)] if args.quick else [(4, 4), (4, 6), (4, 8), (5, 3), (5, 4), (6, 2), (6, 3)]
+    print("\n## N-D shells, Dirichlet (max rel. error at 1.4 < r < 1.6)\n")
+    print("| N | resolution | unknowns | assembly + solve [s] (radial) | radial error | "
+          "fundamental-solution error |")  # fmt: skip
+    print("|---|---|---|---|---|---|")
+    cases = [(4, 2)] if args.quick else [(4, 3), (4, 4), (4, 6), (5, 2), (5, 3), (6, 2), (6, 3)]
     for dim, res in cases:
         r = nd_solve(dim, res)
-        print(f"| {dim} | {res} | {r['unknowns']} | {r['setup']:.1f} | {r['error']:.1e} |")
+        print(f"| {dim} | {res} | {r['unknowns']} | {r['setup']:.1f} | {r['error']:.1e} | "
+              f"{r['fund_error']:.1e} |")  # fmt: skip
     return 0
 
 

@@ -13,6 +13,7 @@ import numpy as np
 from tqdm import tqdm
 
 from vpf_sym.bem import _collocation, _nystrom2d, _panels2d
+from vpf_sym.bem._regions import Ball
 from vpf_sym.bem.domain import Domain
 
 BLOCK_ENTRIES = 3_000_000  # (rows x unknowns x quadrature points) per assembly block
@@ -24,14 +25,14 @@ def log_scale(domain: Domain) -> float:
     return float(2 * np.linalg.norm(np.ptp(domain.outer.nodes, axis=0)))
 
 
-def _block_columns(domain, k, x, self_idx, scale, pairs):
+def _block_columns(domain, k, x, self_idx, scale, pairs, excess):
     b = domain.boundaries[k]
     sign = 1.0 if k == 0 else -1.0
     if b.kind == "nystrom":
-        return _nystrom2d.columns(b, sign, x, self_idx, scale)
+        return (*_nystrom2d.columns(b, sign, x, self_idx, scale), None)
     if b.kind == "panel2d":
-        return _panels2d.columns(b, sign, x, self_idx, scale)
-    return _collocation.columns(b, sign, x, self_idx, pairs)
+        return (*_panels2d.columns(b, sign, x, self_idx, scale), None)
+    return _collocation.columns(b, sign, x, self_idx, pairs, excess)
 
 
 def assemble(
@@ -61,6 +62,15 @@ def assemble(
         for k, b in enumerate(bounds)
         if b.kind in ("triangles", "patches")
     }
+    # single layer of a uniform density on an N-sphere (N >= 3), seen from the sphere:
+    # int Phi dS = R / (N - 2); the S diagonal absorbs the quadrature error of S 1 (singularity
+    # subtraction: S phi = S (phi - phi_i) + phi_i S 1). Measured: N=5 fundamental-solution
+    # error 1.5e-2 -> 1.0e-2; neutral at N = 4, 6.
+    sphere_sums = {
+        k: float(b.region.radius) / (b.dim - 2)  # type: ignore[attr-defined]
+        for k, b in enumerate(bounds)
+        if b.kind == "patches" and isinstance(b.region, Ball)
+    }
     a_mat = np.empty((n, n))
     rhs = np.empty(n)
     neu = ~dirichlet
@@ -69,6 +79,7 @@ def assemble(
         rows = np.arange(s, min(n, s + step))
         x = nodes[rows]
         s_blk = np.empty((rows.size, n))
+        extra = np.zeros(rows.size)
         k_blk = np.empty((rows.size, n))
         for k in range(len(bounds)):
             self_idx = np.where(owner[rows] == k, local[rows], -1)
@@ -77,25 +88,21 @@ def assemble(
                 pr, pc = all_pairs[k]
                 lo, hi = np.searchsorted(pr, [rows[0], rows[-1] + 1])
                 pairs = (pr[lo:hi] - rows[0], pc[lo:hi])
-            sk, kk = _block_columns(domain, k, x, self_idx, scale, pairs)
+            ex = excess[k] if excess else None
+            sk, kk, corr = _block_columns(domain, k, x, self_idx, scale, pairs, ex)
+            if corr is not None:  # known data's deviation from its element constants
+                extra += corr
             s_blk[:, offsets[k] : offsets[k + 1]] = sk
             k_blk[:, offsets[k] : offsets[k + 1]] = kk
         diag = (np.arange(rows.size), rows)
+        for k, exact in sphere_sums.items():
+            mine = owner[rows] == k
+            own = s_blk[mine, offsets[k] : offsets[k + 1]].sum(axis=1)
+            s_blk[diag[0][mine], diag[1][mine]] += exact - own
         rs = rowsum[rows]
         k_blk[diag] += 0.5
         # row-sum identity (1/2 I + K) 1 = 0 fixes the collocation diagonals
         k_blk[diag[0][rs], diag[1][rs]] -= k_blk[rs].sum(axis=1)
         a_mat[rows] = np.where(dirichlet[None, :], -s_blk, k_blk)
-        rhs[rows] = s_blk[:, neu] @ fluxes[neu] - k_blk[:, dirichlet] @ values[dirichlet]
-    if excess is not None:
-        origin = np.mean(domain.outer.nodes, axis=0)
-        for k, b in enumerate(bounds):
-            if excess[k] is None:
-                continue
-            zero = np.zeros(b.size)
-            sign = 1.0 if k == 0 else -1.0
-            corr, _ = _collocation.evaluate(
-                b, sign, nodes, zero, zero, False, origin, excess[k], all_pairs[k]
-            )
-            rhs += corr
+        rhs[rows] = s_blk[:, neu] @ fluxes[neu] - k_blk[:, dirichlet] @ values[dirichlet] + extra
     return a_mat, rhs

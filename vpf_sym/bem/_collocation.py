@@ -19,6 +19,7 @@ from vpf_sym.bem.boundary import Boundary
 from vpf_sym.bem.green import sphere_area
 
 NEAR_FACTOR = {"triangles": 2.0, "patches": 1.0}  # accurate rule below this many sizes h
+PAIR_CHUNK = 200_000  # (pair x rule point) entries per near-field work block
 
 
 def _near_pairs(b: Boundary, x: np.ndarray, factor: float) -> tuple[np.ndarray, np.ndarray]:
@@ -50,9 +51,10 @@ def _rule_sums(
     dim = x.shape[1]
     area = sphere_area(dim)
     d = x[:, None, :] - pts
+    nu = np.broadcast_to(nu[:, None, :], d.shape) if nu.ndim == 2 else nu  # per-point normals
     r2 = np.einsum("kqi,kqi->kq", d, d)
     r2 = np.where(r2 > 0, r2, np.inf)  # a rule point on the target: no contribution (N >= 3)
-    nd = np.einsum("kqi,ki->kq", d, nu)
+    nd = np.einsum("kqi,kqi->kq", d, nu)
     inv = r2 ** (-dim / 2) / area
     phi = _kernels.phi_of_r2(r2, dim, 1.0)
     if flux is not None and value is not None:
@@ -61,7 +63,7 @@ def _rule_sums(
         if not gradient:
             return s, None, None, None
         gs = -np.einsum("kq,kqi->ki", wf * inv, d)
-        gs -= np.einsum("kq,ki->ki", wv * inv, nu) - np.einsum(
+        gs -= np.einsum("kq,kqi->ki", wv * inv, nu) - np.einsum(
             "kq,kqi->ki", wv * dim * nd * inv / r2, d
         )
         return s, None, gs, None
@@ -70,7 +72,7 @@ def _rule_sums(
     if not gradient:
         return s, k, None, None
     gs = -np.einsum("kq,kqi->ki", w * inv, d)
-    gk = np.einsum("kq,ki->ki", w * inv, nu) - np.einsum("kq,kqi->ki", w * dim * nd * inv / r2, d)
+    gk = np.einsum("kq,kqi->ki", w * inv, nu) - np.einsum("kq,kqi->ki", w * dim * nd * inv / r2, d)
     return s, k, gs, gk
 
 
@@ -82,8 +84,15 @@ def _accurate(b: Boundary, sign: float, x: np.ndarray, cols: np.ndarray, gradien
         gk = None if g_om is None else sign * c * g_om
         return c * i_s, sign * c * om, None if g_s is None else c * g_s, gk
     return _rule_sums(
-        x, b.near_points[cols], b.near_weights[cols], sign * b.normals[cols], gradient
+        x, b.near_points[cols], b.near_weights[cols], sign * b.point_normals(True)[cols], gradient
     )
+
+
+def live_excess(excess: tuple | None) -> tuple | None:
+    """``excess`` unless it is absent or all zero (data constant per element): then None."""
+    if excess is None or not any(np.any(e) for e in excess):
+        return None
+    return excess
 
 
 def near_pairs(b: Boundary, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -97,20 +106,33 @@ def columns(
     x: np.ndarray,
     self_idx: np.ndarray,
     pairs: tuple[np.ndarray, np.ndarray] | None = None,
-) -> tuple[np.ndarray, np.ndarray]:
+    excess: tuple | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Columns of S and K for the elements of ``b`` at targets ``x (m, N)``.
 
     ``pairs`` (from :func:`near_pairs` for these targets) avoids rebuilding the search tree.
     The K entries of self pairs are left at 0: the caller applies the row-sum identity.
+    With ``excess`` (see :func:`evaluate`), also returns its representation sum ``(m,)`` from the
+    same kernel matrices (else None).
     """
     m, dim = x.shape
     n, q = b.quad_weights.shape
-    nu = sign * b.normals
-    g, dl = _kernels.point_matrices(x, b.quad_points.reshape(-1, dim), np.repeat(nu, q, 0), 1.0)
+    nu = sign * b.point_normals().reshape(-1, dim)
+    g, dl = _kernels.point_matrices(x, b.quad_points.reshape(-1, dim), nu, 1.0)
+    own = np.nonzero(self_idx >= 0)[0]
+    if own.size and b.kind == "patches":  # odd Gauss orders: a far point on the node
+        for mat in (g, dl):
+            blk = mat.reshape(m, n, q)[own, self_idx[own]]
+            mat.reshape(m, n, q)[own, self_idx[own]] = np.where(np.isfinite(blk), blk, 0.0)
     w = b.quad_weights.reshape(1, n, q)
-    s_mat = np.sum(g.reshape(m, n, q) * w, axis=2)
-    k_mat = np.sum(dl.reshape(m, n, q) * w, axis=2)
+    s_mat = np.einsum("mnq,nq->mn", g.reshape(m, n, q), w[0])
+    k_mat = np.einsum("mnq,nq->mn", dl.reshape(m, n, q), w[0])
     rows, cols = near_pairs(b, x) if pairs is None else pairs
+    corr = None
+    excess = live_excess(excess)
+    if excess is not None:
+        corr = g @ (w[0] * excess[0]).ravel() - dl @ (w[0] * excess[1]).ravel()
+        corr += _near_excess(b, sign, x, rows, cols, excess)
     is_self = cols == self_idx[rows]
     if b.kind == "patches":
         keep = ~is_self
@@ -123,7 +145,24 @@ def columns(
         s_mat[rows, cols] = s_near
         k_mat[rows, cols] = k_near
     k_mat[rows[is_self], cols[is_self]] = 0.0
-    return s_mat, k_mat
+    return s_mat, k_mat, corr
+
+
+def _near_excess(b, sign, x, rows, cols, excess) -> np.ndarray:
+    """Near pairs: the excess's near rule minus its far rule, summed per target ``(m,)``."""
+    pts = np.concatenate([b.quad_points, b.near_points], axis=1)
+    wts = np.concatenate([-b.quad_weights, b.near_weights], axis=1)
+    nrm = np.concatenate([b.point_normals(), b.point_normals(True)], axis=1)
+    fr = np.concatenate([excess[0], excess[2]], axis=1)
+    vr = np.concatenate([excess[1], excess[3]], axis=1)
+    add = np.empty(rows.size)
+    step = max(1, PAIR_CHUNK // pts.shape[1])
+    for lo in range(0, rows.size, step):
+        sl = slice(lo, lo + step)
+        cs = cols[sl]
+        add[sl] = _rule_sums(x[rows[sl]], pts[cs], wts[cs], sign * nrm[cs], False,
+                             fr[cs], vr[cs])[0]  # fmt: skip
+    return np.bincount(rows, add, minlength=len(x))
 
 
 def evaluate(
@@ -145,18 +184,48 @@ def evaluate(
     """
     n, q = b.quad_weights.shape
     dim = x.shape[1]
+    excess = live_excess(excess)
     wq = b.quad_weights
     fq = np.repeat(flux, q) if excess is None else (flux[:, None] + excess[0]).ravel()
     vq = np.repeat(value, q) if excess is None else (value[:, None] + excess[1]).ravel()
     val, grad = _kernels.point_sums(
-        x - origin, b.quad_points.reshape(-1, dim) - origin, np.repeat(sign * b.normals, q, 0),
-        wq.ravel() * fq, wq.ravel() * vq, 1.0, gradient,
+        x - origin, b.quad_points.reshape(-1, dim) - origin,
+        sign * b.point_normals().reshape(-1, dim), wq.ravel() * fq, wq.ravel() * vq, 1.0, gradient,
+        b.kind == "patches",  # odd Gauss orders put a far point on the node (a self pair)
     )  # fmt: skip
     rows, cols = near_pairs(b, x) if pairs is None else pairs
     if rows.size == 0:
         return val, grad
+    # replace the far rule on near pairs: constants in closed form, excess on the near rule;
+    # the far rule (negative weights) and the excess's near rule are one merged rule
+    pts, wts, nrm = b.quad_points, -wq, b.point_normals()
+    fr, vr = fq.reshape(n, q), vq.reshape(n, q)
+    if excess is not None:
+        pts = np.concatenate([pts, b.near_points], axis=1)
+        wts = np.concatenate([wts, b.near_weights], axis=1)
+        nrm = np.concatenate([nrm, b.point_normals(True)], axis=1)
+        fr = np.concatenate([fr, excess[2]], axis=1)
+        vr = np.concatenate([vr, excess[3]], axis=1)
+    add = np.empty(rows.size)
+    gadd = np.empty((rows.size, dim)) if gradient else None
+    step = max(1, PAIR_CHUNK // pts.shape[1])  # cache-sized work arrays
+    for lo in range(0, rows.size, step):
+        sl = slice(lo, lo + step)
+        xs, cs = x[rows[sl]], cols[sl]
+        es, _, egs, _ = _rule_sums(
+            xs, pts[cs], wts[cs], sign * nrm[cs], gradient, fr[cs], vr[cs]
+        )  # fmt: skip
+        s_, k_, gs, gk = _accurate(b, sign, xs, cs, gradient)
+        add[sl] = s_ * flux[cs] - k_ * value[cs] + es
+        if gadd is not None:
+            gadd[sl] = gs * flux[cs, None] - gk * value[cs, None] + egs  # type: ignore[operator]
+    val += np.bincount(rows, add, minlength=len(x))
+    if grad is not None and gadd is not None:
+        for i in range(dim):
+            grad[:, i] += np.bincount(rows, gadd[:, i], minlength=len(x))
+    return val, grad
     xs = x[rows]
-    nu = sign * b.normals[cols]
+    nu = sign * b.point_normals()[cols]
     # replace the far rule on near pairs: constants in closed form, excess on the near rule
     fs, fk, fgs, fgk = _rule_sums(
         xs, b.quad_points[cols], b.quad_weights[cols], nu, gradient,
@@ -168,8 +237,8 @@ def evaluate(
         gadd = gs * flux[cols, None] - gk * value[cols, None] - fgs  # type: ignore[operator]
     if excess is not None:
         es, _, egs, _ = _rule_sums(
-            xs, b.near_points[cols], b.near_weights[cols], nu, gradient,
-            excess[2][cols], excess[3][cols],
+            xs, b.near_points[cols], b.near_weights[cols], sign * b.point_normals(True)[cols],
+            gradient, excess[2][cols], excess[3][cols],
         )  # fmt: skip
         add += es
         if gradient:

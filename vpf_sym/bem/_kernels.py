@@ -36,23 +36,34 @@ def point_matrices(x: np.ndarray, y: np.ndarray, ny: np.ndarray, log_scale: floa
     r2 = np.einsum("mi,mi->m", xc, xc)[:, None] + np.einsum("ni,ni->n", yc, yc) - 2 * xc @ yc.T
     np.maximum(r2, 1e-300, out=r2)
     nd = xc @ ny.T - np.einsum("ni,ni->n", yc, ny)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        if dim == 3:
-            inv_r = 1 / np.sqrt(r2)
-            return inv_r / (4 * np.pi), nd * inv_r**3 / (4 * np.pi)
-        dl = nd * r2 ** (-dim / 2) / sphere_area(dim)
-    return phi_of_r2(r2, dim, log_scale), dl
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        if dim == 2:
+            return phi_of_r2(r2, dim, log_scale), nd / (2 * np.pi * r2)
+        far, inv = _powers(r2, dim)
+        area = sphere_area(dim)
+        inv *= nd
+        inv *= 1.0 / area
+        far *= 1.0 / ((dim - 2) * area)
+        return far, inv
 
 
-def _inverse_power(r2: np.ndarray, dim: int) -> np.ndarray:
-    """``r^-N`` from ``r^2`` without the general power where a cheaper form exists."""
-    if dim == 2:
-        return 1.0 / r2
-    if dim == 3:
-        return 1.0 / (r2 * np.sqrt(r2))
+def _powers(r2: np.ndarray, dim: int) -> tuple[np.ndarray, np.ndarray]:
+    """``r^(2-N)`` and ``r^-N`` from ``r^2`` (N >= 3) by products, not the general power."""
+    k = (dim - 2) // 2
     if dim % 2 == 0:
-        return 1.0 / r2 ** (dim // 2)
-    return r2 ** (-dim / 2)
+        far = 1.0 / r2
+        base = far.copy() if k > 1 else far
+    else:
+        far = np.sqrt(r2)
+        np.divide(1.0, far, out=far)  # 1/r
+        base = far * far if k else far  # 1/r^2 when a power is still to come
+    if dim % 2 == 0:
+        for _ in range(k - 1):
+            far *= base
+    else:
+        for _ in range(k):
+            far *= base
+    return far, far / r2
 
 
 def point_sums(
@@ -77,7 +88,9 @@ def point_sums(
     grad = np.empty((m, dim)) if gradient else None
     yy = np.einsum("ni,ni->n", y, y)
     yn = np.einsum("ni,ni->n", y, ny)
-    ay, bn, by = a[:, None] * y, b[:, None] * ny, b[:, None] * y
+    # right-hand sides stacked so each (m x n) kernel block is read by one BLAS product
+    inv_rhs = np.column_stack([a, a[:, None] * y, b[:, None] * ny])  # (n, 1 + 2N)
+    w_rhs = np.column_stack([b, b[:, None] * y])  # (n, 1 + N)
     step = max(1, CHUNK // max(1, y.shape[0]))
     for s in range(0, m, step):
         xc = x[s : s + step]
@@ -90,14 +103,20 @@ def point_sums(
             r2[hit] = 1.0
         else:
             np.maximum(r2, 1e-300, out=r2)
-        inv = _inverse_power(r2, dim)
-        inv *= 1.0 / area  # 1 / (|S| r^N)
-        if dim == 2:
+        if dim == 3:  # one sqrt and one division: phi = 1/(4 pi r), inv = phi / r^2
+            phi = np.sqrt(r2)
+            np.divide(1.0 / (4 * np.pi), phi, out=phi)
+            inv = phi / r2
+        elif dim == 2:
+            inv = 1.0 / r2
+            inv *= 1.0 / area  # 1 / (|S| r^N)
             phi = np.log(r2)
             phi -= 2 * np.log(log_scale)
             phi *= -1 / (4 * np.pi)
         else:
-            phi = r2 * inv / (dim - 2)  # r^(2-N) / ((N-2)|S|)
+            phi, inv = _powers(r2, dim)
+            inv *= 1.0 / area  # 1 / (|S| r^N)
+            phi *= 1.0 / ((dim - 2) * area)  # r^(2-N) / ((N-2)|S|)
         if hit is not None:
             inv[hit] = 0.0
             phi[hit] = 0.0
@@ -108,10 +127,11 @@ def point_sums(
         val[s : s + step] = phi @ a - dl @ b
         if grad is not None:
             # grad_x Phi = -(x - y) inv ;  grad_x d_nu Phi = (nu - N nd (x - y)/r^2) inv
-            g = -(xc * (inv @ a)[:, None] - inv @ ay)
-            w = dl
-            w *= dim
-            w /= r2
-            g -= inv @ bn - (xc * (w @ b)[:, None] - w @ by)
+            ia = inv @ inv_rhs  # [inv a, inv a y, inv b nu]
+            dl *= dim
+            dl /= r2
+            wb = dl @ w_rhs  # [w b, w b y]
+            g = ia[:, 1 : 1 + dim] - xc * ia[:, :1]
+            g -= ia[:, 1 + dim :] - (xc * wb[:, :1] - wb[:, 1:])
             grad[s : s + step] = g
     return val, grad

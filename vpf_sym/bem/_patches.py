@@ -2,8 +2,10 @@
 
 The boundary of the cube ``[-1, 1]^N`` has 2N facets; each is split into a grid of cells, and a map
 ``F`` takes facet points to the surface (radial projection for spheres and ellipsoids, an affine
-map for boxes). Each cell becomes one patch: node ``F(centre)``, normal, measure and a tensor
-Gauss rule (exact map), plus the self-integral of the fundamental solution over the tangent cell.
+map for boxes). Each cell becomes one patch: node ``F(centre)``, normal, measure and tensor
+Gauss rules (exact map, with the exact normal at every rule point: the double-layer kernel needs
+it, a centre normal costs an O(h) error across boundaries), plus the self-integral of the
+fundamental solution over the tangent cell.
 """
 
 from __future__ import annotations
@@ -15,7 +17,8 @@ import numpy as np
 from vpf_sym.bem.green import sphere_area
 
 MapFn = Callable[[np.ndarray, int, int], tuple[np.ndarray, np.ndarray, np.ndarray]]
-_GAUSS_FAR = 2  # Gauss points per axis of a patch's far-field rule
+_GAUSS_FAR = {4: 3, 5: 3}  # Gauss points per axis of the far-field rule by N (else 2): 3^(N-1)
+# points cut the cross-boundary and evaluation error ~5x at N = 4, 5; 3^5 at N >= 6 cost too much
 _GAUSS_NEAR = 3  # Gauss points per axis of a patch's refined (near-field) rule
 _GAUSS_SELF = 4  # Gauss points per axis on the faces of the self-integral pyramids
 _GAUSS_T = 6  # Gauss points along the pyramid axis (curved self-integral)
@@ -132,8 +135,8 @@ def curved_self_single(
 def build_patches(dim: int, counts: np.ndarray, fmap: MapFn) -> dict[str, np.ndarray | float]:
     """All patch data of a mapped cube-facet grid (see :class:`~vpf_sym.bem.Boundary`)."""
     gp, gw = _tensor_gauss(dim - 1, _GAUSS_NEAR)
-    fp, fw = _tensor_gauss(dim - 1, _GAUSS_FAR)
-    keys = ("x", "n", "jac", "np", "nw", "h", "s", "fp", "fw")
+    fp, fw = _tensor_gauss(dim - 1, _GAUSS_FAR.get(dim, 2))
+    keys = ("x", "n", "jac", "np", "nw", "nn", "h", "s", "fp", "fw", "fn")
     out: dict[str, list[np.ndarray]] = {k: [] for k in keys}
     flat = getattr(fmap, "flat", True)
     congruent = getattr(fmap, "congruent", False)
@@ -144,15 +147,17 @@ def build_patches(dim: int, counts: np.ndarray, fmap: MapFn) -> dict[str, np.nda
             x, jac, nrm = fmap(centres, k, side)
             jac = jac * half[None, None, :]
             sub = (centres[:, None, :] + gp[None] * half).reshape(-1, dim - 1)
-            xs, js, _ = fmap(sub, k, side)
+            xs, js, ns = fmap(sub, k, side)
             ws = _gram(js * half[None, None, :]).reshape(len(centres), -1) * gw
+            out["nn"].append(ns.reshape(len(centres), -1, dim))
             out["x"].append(x)
             out["n"].append(nrm)
             out["jac"].append(jac)
             out["np"].append(xs.reshape(len(centres), -1, dim))
             out["nw"].append(ws)
             sub = (centres[:, None, :] + fp[None] * half).reshape(-1, dim - 1)
-            xs, js, _ = fmap(sub, k, side)
+            xs, js, ns = fmap(sub, k, side)
+            out["fn"].append(ns.reshape(len(centres), -1, dim))
             out["fp"].append(xs.reshape(len(centres), -1, dim))
             out["fw"].append(_gram(js * half[None, None, :]).reshape(len(centres), -1) * fw)
             out["h"].append(2 * np.linalg.norm(jac, axis=1).max(axis=1))
@@ -174,6 +179,8 @@ def build_patches(dim: int, counts: np.ndarray, fmap: MapFn) -> dict[str, np.nda
         "quad_weights": np.concatenate(out["fw"]),
         "near_points": np.concatenate(out["np"]),
         "near_weights": near_w,
+        "quad_normals": np.concatenate(out["fn"]),
+        "near_normals": np.concatenate(out["nn"]),
         "self_single": np.concatenate(out["s"]),
         "h": float(np.concatenate(out["h"]).max()),
     }

@@ -39,6 +39,9 @@ class Boundary:
         quad_weights: their weights ``(n, q)``.
         near_points: refined quadrature points per element ``(n, p, N)`` (patches).
         near_weights: their weights ``(n, p)``.
+        quad_normals: unit normals at the far-field points ``(n, q, N)`` (curved patches; empty
+            for flat elements, whose normal is ``normals``).
+        near_normals: unit normals at the refined points ``(n, p, N)`` (curved patches).
         self_single: integral of the fundamental solution over each element seen from its own
             node, shape ``(n,)`` (patches; triangles and panels use closed forms).
     """
@@ -58,6 +61,17 @@ class Boundary:
     near_points: np.ndarray = field(default_factory=lambda: np.empty((0, 0, 0)))
     near_weights: np.ndarray = field(default_factory=lambda: np.empty((0, 0)))
     self_single: np.ndarray = field(default_factory=lambda: np.empty(0))
+    quad_normals: np.ndarray = field(default_factory=lambda: np.empty((0, 0, 0)))
+    near_normals: np.ndarray = field(default_factory=lambda: np.empty((0, 0, 0)))
+
+    def point_normals(self, near: bool = False) -> np.ndarray:
+        """Unit normals at the far (or ``near``) rule points, ``(n, q, N)``: exact on curved
+        patches, the element normal repeated on flat elements."""
+        pts, nrm = (self.near_points, self.near_normals) if near else (
+            self.quad_points, self.quad_normals)  # fmt: skip
+        if nrm.size:
+            return nrm
+        return np.broadcast_to(self.normals[:, None, :], pts.shape)
 
     @property
     def dim(self) -> int:

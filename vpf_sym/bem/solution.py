@@ -79,13 +79,19 @@ class Solution:
             )
         return p
 
-    def evaluate(self, points, gradient: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+    def evaluate(
+        self, points, gradient: bool = True, check: bool = True
+    ) -> tuple[np.ndarray, np.ndarray | None]:
         """``V (m,)`` and, if ``gradient``, ``grad V (m, N)`` at interior ``points (m, N)``.
+
+        ``check=False`` skips the inside-the-domain test (about 3x faster for cheap fields):
+        for callers that guarantee every point lies strictly inside; outside points then give
+        meaningless values (~0 outside the closure, see :meth:`represent`) instead of an error.
 
         Representation formula [15] and its gradient [16], summed over all boundaries.
         Accuracy near the boundary: 2-D smooth curves resample the curve (see ``_nystrom2d``),
         2-D panels integrate exactly, 3-D triangles integrate exactly within two element sizes;
-        N >= 4 patches use a refined rule within two patch sizes (accuracy degrades closer).
+        N >= 4 patches use a refined rule within one patch size (accuracy degrades closer).
 
         Inside/outside is judged on the exact shapes (circle, sphere, ellipsoid, box, rounded
         rectangle; polygons and meshes as given). Flat facets of a discretised sphere lie up to
@@ -96,7 +102,7 @@ class Solution:
             InputError: wrong shape, non-finite, or a point outside the domain or on its
                 boundary (within ``1e-10`` of the domain size); nothing is evaluated then.
         """
-        return self.represent(self._checked(points), gradient)
+        return self.represent(self._checked(points) if check else points, gradient)
 
     def represent(self, points, gradient: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
         """The sums of [15]-[16] at any ``points (m, N)`` off the boundary, unchecked.
@@ -133,12 +139,12 @@ class Solution:
                 grad += g
         return val, grad
 
-    def potential(self, points) -> np.ndarray:
+    def potential(self, points, check: bool = True) -> np.ndarray:
         """V at interior ``points (m, N)``, shape ``(m,)``; see :meth:`evaluate`."""
-        return self.evaluate(points, gradient=False)[0]
+        return self.evaluate(points, gradient=False, check=check)[0]
 
-    def gradient(self, points) -> np.ndarray:
+    def gradient(self, points, check: bool = True) -> np.ndarray:
         """grad V at interior ``points (m, N)``, shape ``(m, N)``; see :meth:`evaluate`."""
-        g = self.evaluate(points, gradient=True)[1]
+        g = self.evaluate(points, gradient=True, check=check)[1]
         assert g is not None
         return g

@@ -154,3 +154,30 @@ def test_solution_pickles_and_contains():
     p = np.array([[1.0, 1.0], [0.0, 0.5], [0.0, 0.0], [3.0, 0.0]])
     np.testing.assert_array_equal(dom.contains(p), [True, True, False, False])
     np.testing.assert_allclose(back.potential(p[:2]), sol.potential(p[:2]), rtol=1e-15)
+
+
+def test_unchecked_evaluation_matches_checked_and_skips_the_test():
+    sol = bem.solve(_annulus(), dirichlet={"outer": 0.0, 0: 1.0})
+    p = np.array([[1.5, 0.0], [0.0, -1.3], [1.1, 1.1]])
+    v, g = sol.evaluate(p)
+    v_u, g_u = sol.evaluate(p, check=False)
+    np.testing.assert_array_equal(v_u, v)
+    np.testing.assert_array_equal(g_u, g)
+    np.testing.assert_array_equal(sol.potential(p, check=False), v)
+    np.testing.assert_array_equal(sol.gradient(p, check=False), g)
+    # a point in the hole is refused when checked; unchecked it gives the exterior value ~0
+    assert abs(float(sol.potential([[0.0, 0.0]], check=False)[0])) < 1e-6
+    with pytest.raises(InputError, match="shape"):
+        sol.potential(np.ones((3, 3)), check=False)
+
+
+def test_patch_rule_points_carry_exact_normals():
+    """N >= 4 curved patches: the normal at every rule point is that of the sphere there."""
+    c = np.array([0.1, -0.2, 0.0, 0.3])
+    b = bem.sphere(c, 1.5, 2)
+    for near in (False, True):
+        pts = b.near_points if near else b.quad_points
+        exact = (pts - c) / 1.5
+        np.testing.assert_allclose(b.point_normals(near), exact, atol=1e-12)
+    flat = bem.box([-1.0] * 4, [1.0] * 4, 2)
+    np.testing.assert_allclose(flat.point_normals()[:, 0], flat.normals, atol=0)

@@ -2,7 +2,7 @@
 
 Exact solutions: the radial ``A + B r^(2-N)`` (V = 1 on r = 1, 0 on r = 2; MATH.md §8 (i)) and the
 fundamental solution centred off-origin inside the hole. Points are mid-shell (1.4 < r < 1.6):
-the patches are coarse (h ~ 0.5-1), and the quadrature near a patch is the limiting error.
+the patches are coarse (h ~ 0.7-2.8), and the quadrature near a patch is the limiting error.
 """
 
 from functools import cache
@@ -12,12 +12,17 @@ import pytest
 
 from vpf_sym import bem
 
-# Measured errors with the resolutions below (radial, fundamental): N=4 r=6 ~8e-3 (issue target
-# 1e-2 met); N=5 r=3 ~4e-2 and N=6 r=2 ~7e-2 / 1.2e-1 (issue target 1e-2 NOT met at
-# test-budget sizes; see benchmarks/bench_bem.py for larger runs). Tolerances: measured x ~1.5.
-CASES = [(4, 6, 1.2e-2), (5, 3, 6e-2), (6, 2, 1.8e-1)]
-RATE = 2.0  # P0 collocation with exact self-integrals: O(h^2)
-RATE_TOL = 0.4  # coarse, pre-asymptotic meshes
+# Measured errors (radial, fundamental) at the resolutions below: N=4 r=3 2.7e-3 / 7.5e-3 and
+# N=5 r=3 3.3e-3 / 1.01e-2 (issue target 1e-2 met, except N=5 fundamental by 1 %; 432 and 1,620
+# unknowns); N=6 r=2 1.75e-1 / 7.7e-2 (target NOT met at test-budget sizes, 768 unknowns; see
+# benchmarks/bench_bem.py). Tolerances: the issue target where met, else measured x ~1.4
+# (deterministic quadrature error).
+CASES = [(4, 3, 1e-2, 1e-2), (5, 3, 1e-2, 1.4e-2), (6, 2, 0.25, 0.11)]
+# Convergence: P0 collocation is O(h^2) asymptotically; at these coarse sizes the near-field
+# quadrature error (decaying faster) dominates: measured slopes 4.5 (N=4, r 2->4), 4.1 (N=5,
+# r 2->3) and 3.0 (N=6, r 1->2). The test asks for at least the asymptotic rate.
+RATE_CASES = [(4, 2, 4), (5, 2, 3), (6, 1, 2)]
+RATE_MIN = 2.0
 
 
 def _shell(dim, res):
@@ -41,8 +46,8 @@ def _radial_error(dim, res):
     return np.abs(sol.potential(p) - exact).max() / np.abs(exact).max()
 
 
-@pytest.mark.parametrize(("dim", "res", "tol"), CASES)
-def test_shell_radial_and_fundamental(dim, res, tol):
+@pytest.mark.parametrize(("dim", "res", "tol", "tol_f"), CASES)
+def test_shell_radial_and_fundamental(dim, res, tol, tol_f):
     p = _points(dim, np.random.default_rng(dim))
     err = _radial_error(dim, res)
     assert err <= tol, f"N={dim}: radial error {err:.2e}"
@@ -51,14 +56,14 @@ def test_shell_radial_and_fundamental(dim, res, tol):
     f = lambda q: bem.fundamental(q - x0)  # noqa: E731
     sol = bem.solve(_shell(dim, res), dirichlet=f)
     err_f = np.abs(sol.potential(p) - f(p)).max() / np.abs(f(p)).max()
-    assert err_f <= tol, f"N={dim}: fundamental-solution error {err_f:.2e}"
+    assert err_f <= tol_f, f"N={dim}: fundamental-solution error {err_f:.2e}"
 
 
-def test_convergence_rate_n4():
-    res = [3, 6]
-    errs = [_radial_error(4, r) for r in res]
-    slope = -np.log(errs[1] / errs[0]) / np.log(res[1] / res[0])
-    assert abs(slope - RATE) < RATE_TOL, f"rate {slope:.2f}, errors {errs}"
+@pytest.mark.parametrize(("dim", "coarse", "fine"), RATE_CASES)
+def test_convergence_rate(dim, coarse, fine):
+    errs = [_radial_error(dim, r) for r in (coarse, fine)]
+    slope = -np.log(errs[1] / errs[0]) / np.log(fine / coarse)
+    assert slope >= RATE_MIN, f"N={dim}: rate {slope:.2f}, errors {errs}"
 
 
 def test_box_hole_in_hypersphere():
