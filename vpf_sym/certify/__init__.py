@@ -4,6 +4,8 @@
   interval arithmetic on numpy arrays (a batch of boxes per call);
 - :mod:`~vpf_sym.certify.sx_interval`: interval evaluation of an SX ``Function``'s instruction
   list, natural and centred (mean-value) forms;
+- :mod:`~vpf_sym.certify.solve_form`: enclosures of terms with ``D(q)^-1`` by an interval
+  inverse (preconditioned Krawczyk step) instead of symbolic pivots (joint-space robots);
 - :mod:`~vpf_sym.certify.bnb`: interval branch-and-bound, rigorous bounds of a sup or inf;
 - :mod:`~vpf_sym.certify.estimate`: lower estimates by sampling and multi-start IPOPT;
 - :mod:`~vpf_sym.certify.conditions`, :mod:`~vpf_sym.certify.certify`: the BPPC/BLAC conditions

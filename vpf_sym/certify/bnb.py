@@ -203,6 +203,10 @@ class _Search:
         score[inside] = 0.0
         with np.errstate(invalid="ignore"):  # 0 width x inf slope
             score += _normalise(width * np.maximum(np.abs(jlo), np.abs(jhi)))
+        hint = getattr(self.f, "split_weights", None)
+        blind = ~np.all(np.isfinite(jlo) & np.isfinite(jhi), axis=1)
+        if hint is not None and np.any(blind):  # e.g. D^-1 not enclosed yet: the function's
+            score[blind] = hint(lo[blind], hi[blind])  # own hint of where to split
         rel = width / self.width0
         score += _WIDTH_WEIGHT * rel / np.maximum(rel.max(axis=1, keepdims=True), 1e-300)
         mid = 0.5 * lo + 0.5 * hi

@@ -8,7 +8,8 @@ interval branch-and-bound; only the last is rigorous, "certified" means that one
 - 2-D field spaces: ``sup |f_t|`` and ``inf B`` on ``Gamma`` (MATH.md [10]-[12]).
 
 Gains, with ``(1 + margin)`` on each bound ([8a], [8b], [12]; ``a(q_n) = 1``):
-``alpha2 = (1+margin) sup|f_t| / inf B``,
+``alpha2 = (1+margin) sup|f_t| / inf B / V2t*`` (``V2t*``: the smallest ``V2t`` at the normal
+balance level ``q_n*`` of ``alpha1'``, MATH.md §6 numerical certificate, floored at 0.05),
 ``alpha1' = (1+margin) (s + alpha2 k) / m_min``, ``C_qdot = (1+margin) v_bar_n / (delta_d m_min)``.
 If the scenario gives explicit gains, those are checked instead. The BLAC sign condition
 ``inf_Gamma (alpha2 B - |f_t|) > 0`` (``Xi_dot < 0`` off ``xi_r``) is checked by its own rigorous
@@ -30,6 +31,7 @@ from vpf_sym.certify.bnb import maximize
 from vpf_sym.certify.certificate import Bound, Certificate, Condition
 from vpf_sym.certify.conditions import ObstacleConditions, build_conditions
 from vpf_sym.certify.estimate import optimize_sup, sample_sup
+from vpf_sym.certify.solve_form import SolveFormFunction
 from vpf_sym.exceptions import CertificationError
 
 __all__ = ["certify", "declared_speed"]
@@ -38,19 +40,25 @@ N_SAMPLES = 2048  # Sobol points per root box
 N_STARTS = 2  # IPOPT starts per root box
 
 
-def _three_ways(f: ca.Function, lo: np.ndarray, hi: np.ndarray, sense: str, quantity: str,
-                state, *, rel_gap: float, max_time: float, progress, seed: int = 0,
+def _three_ways(f: ca.Function | SolveFormFunction, lo: np.ndarray, hi: np.ndarray, sense: str,
+                quantity: str, state, *, rel_gap: float, max_time: float, progress, seed: int = 0,
                 abs_gap: float = 0.0) -> Bound:
     """Bound ``f`` (scalar of one vector) over the union of root boxes, three ways."""
     t0 = time.perf_counter()
     sign = 1.0 if sense == "max" else -1.0
-    x = ca.SX.sym("z", f.size1_in(0))
-    g = f if sense == "max" else ca.Function(f"neg_{f.name()}", [x], [-f(x)])
+    g: ca.Function | SolveFormFunction
+    if isinstance(f, SolveFormFunction):  # interval inverse inertia (joint space)
+        g = f if sense == "max" else f.negated()
+        gf = g.function
+    else:
+        x = ca.SX.sym("z", f.size1_in(0))
+        g = f if sense == "max" else ca.Function(f"neg_{f.name()}", [x], [-f(x)])
+        gf = g
     samp, opt, opt_pt = -np.inf, -np.inf, None
     for k in range(lo.shape[0]):
-        s = sample_sup(g, lo[k], hi[k], n=N_SAMPLES, seed=seed + k)
+        s = sample_sup(gf, lo[k], hi[k], n=N_SAMPLES, seed=seed + k)
         samp = max(samp, s.value)
-        o = optimize_sup(g, lo[k], hi[k], n_starts=N_STARTS, seed=seed + k)
+        o = optimize_sup(gf, lo[k], hi[k], n_starts=N_STARTS, seed=seed + k)
         if o.value > opt:
             opt, opt_pt = o.value, o.point
     r = maximize(g, lo, hi, rel_gap=rel_gap, abs_gap=abs_gap, max_time=max_time,
@@ -182,8 +190,12 @@ def _rest_level_v2t(obstacle, oc: ObstacleConditions, alpha1: float, n: int = 64
 
     Sampled (the fields are numerical BEM solutions): for points of ``Gamma`` where
     ``phi_0 = e_n^T f_x(q, 0) < 0``, the rest level on the normal ray is where
-    ``V2n = min(1, -phi_0 / (alpha1' m))``; ``V2t`` is read there (floored at 0.05, as the
-    control layer's default policy does).
+    ``V2n = min(1, -phi_0 / (alpha1' m))``; ``V2t`` is read there, floored at 0.05.
+
+    The floor is a known limitation: without it ``alpha2`` grows to ~1e3 on paper-fig7 (``V2t``
+    ~ 6e-4 at the rest level of the certified ``alpha1'``), which makes the closed loop stiff; with
+    it the certified gains keep the arm off ``Gamma`` but may leave it resting where the LAC is
+    too weak to slide it (issue 5 note).
     """
     from vpf_sym.control.bands import band_field
 
@@ -322,7 +334,8 @@ def certify(scenario, margin: float | None = None, *, rel_gap: float = 0.1,
             conds.append(_condition(
                 "[12] alpha2 > sup abs(f_t) / inf B on Gamma", name, a2_req, alpha2,
                 f"sup|f_t| <= {b['f_t'].rigorous:.6g}, inf B >= {b['B'].rigorous:.6g}; "
-                f"alpha2 divided by V2t = {v2t:.3g} at the rest level (sampled)", strict=True))
+                f"alpha2 divided by V2t = {v2t:.3g} at the rest level q_n* (sampled, floor 0.05)",
+                strict=True))
             mu = _mu_bound(oc, alpha2, opts)
             b["mu"] = mu
             conds.append(_condition(

@@ -23,6 +23,10 @@ image of boxes of parameters ``y = (t, ...)`` with ``q_n = t`` in ``[0, delta_d]
 - a ball: ``x = c + (R + t) w / |w|``, ``w`` on the faces of ``[-1, 1]^N``.
 
 No constraint is left, so branch-and-bound never meets boxes that straddle the band's edge.
+In joint space every term with ``D^-1`` is a
+:class:`~vpf_sym.certify.solve_form.SolveFormFunction`: ``D^-1`` is enclosed by an interval
+inverse over each box, not by the symbolic LU of ``ca.solve`` (whose interval pivots contain 0
+for the 6x6 inertia of the ur5, which made every bound infinite).
 Task space needs ``q`` from ``x``: a closed-form inverse kinematics (the polar arm:
 ``theta = atan2(x_2, x_1)``, ``r = |x|``); other task-space robots are refused.
 
@@ -42,9 +46,14 @@ import casadi as ca
 import numpy as np
 
 from vpf_sym.certify.sets import BallParametrization, ball_parametrization
+from vpf_sym.certify.solve_form import SolveFormFunction
 from vpf_sym.exceptions import CertificationError
 
 __all__ = ["Cell", "ObstacleConditions", "build_conditions"]
+
+# A scalar condition: an SX Function, or (joint space) a D^-1 form with its own enclosures;
+# both are called like a casadi.Function for float values.
+Scalar = ca.Function | SolveFormFunction
 
 
 @dataclass(frozen=True)
@@ -54,7 +63,8 @@ class Cell:
     Attributes:
         name: e.g. "face +y", "corner -x, +y", "ball".
         y_lower, y_upper: (k, ny) root boxes of ``y``; ``y[0] = t = q_n`` in ``[0, delta_d]``.
-        neg_phi: ``z = (y, p) -> -phi_n`` (``p``: velocity-ball parameters).
+        neg_phi: ``z = (y, p) -> -phi_n`` (``p``: velocity-ball parameters). In joint space
+            the scalar conditions are :class:`SolveFormFunction` (interval inverse inertia).
         m: ``y -> m``; q: ``y -> q``; x: ``y -> x``.
         coupling: ``y -> |P_n Lambda^-1 e_n|^2`` (squared: smooth where it vanishes, as for a
             point mass); its root bounds the normal acceleration per unit tangential force.
@@ -65,14 +75,14 @@ class Cell:
     name: str
     y_lower: np.ndarray
     y_upper: np.ndarray
-    neg_phi: ca.Function
-    m: ca.Function
+    neg_phi: Scalar
+    m: Scalar
     q: ca.Function
     x: ca.Function
-    coupling: ca.Function
-    blac_B: ca.Function | None
-    blac_ft: ca.Function | None
-    rest_phi: ca.Function
+    coupling: Scalar
+    blac_B: Scalar | None
+    blac_ft: Scalar | None
+    rest_phi: Scalar
 
     def roots(self, t_max: float) -> tuple[np.ndarray, np.ndarray]:
         """Root boxes of ``y`` with ``t`` in ``[0, t_max]`` (``t_max = 0``: ``Gamma`` itself)."""
@@ -202,6 +212,32 @@ def _inverse_kinematics(robot, sym, x: ca.SX, dim: int) -> ca.SX:
     )
 
 
+def _joint_cell(label, y, z, x, e_n, H, v, D, force, force0, ylo, yhi, Dq) -> Cell:
+    """A joint-space cell (``q = x``, ``Lambda^-1 = D^-1``): every ``D^-1`` term is a
+    :class:`~vpf_sym.certify.solve_form.SolveFormFunction` (interval inverse, not symbolic
+    pivots, whose interval enclosures blow up for 6 joints)."""
+    n = D.shape[0]
+    M = ca.SX.sym("Minv", n, n)
+    le = M @ e_n
+    blac_B = blac_ft = None
+    if n == 2:
+        tau = ca.vertcat(-e_n[1], e_n[0])
+        blac_B = SolveFormFunction(y, D, M, ca.bilin(M, tau, tau), "B", Dq=Dq)
+        blac_ft = SolveFormFunction(y, D, M, ca.dot(tau, M @ force0), "f_t", Dq=Dq)
+    return Cell(
+        name=label, y_lower=ylo, y_upper=yhi,
+        neg_phi=SolveFormFunction(z, D, M, -(ca.dot(e_n, M @ force) + ca.bilin(H, v, v)),
+                                  "neg_phi", Dq=Dq),
+        m=SolveFormFunction(y, D, M, ca.bilin(M, e_n, e_n), "m", Dq=Dq),
+        q=ca.Function("q", [y], [x]),
+        x=ca.Function("x", [y], [x]),
+        coupling=SolveFormFunction(y, D, M, ca.sumsqr(le - ca.dot(e_n, le) * e_n), "coupling2",
+                                   Dq=Dq),
+        blac_B=blac_B, blac_ft=blac_ft,
+        rest_phi=SolveFormFunction(y, D, M, ca.dot(e_n, M @ force0), "phi_rest", Dq=Dq),
+    )
+
+
 def build_conditions(scenario, robot, obstacle, v_bar: float) -> ObstacleConditions:
     """Build the symbolic conditions of ``obstacle`` (one of ``scenario.obstacles``).
 
@@ -255,6 +291,11 @@ def build_conditions(scenario, robot, obstacle, v_bar: float) -> ObstacleConditi
         c = sym.c(q, dq)
         ug = -kp * (q - qd) - kd * dq + (g if gc else 0)
         ug0 = -kp * (q - qd) + (g if gc else 0)
+        if space == "joint":
+            qs = ca.SX.sym("qs", nq)
+            cells.append(_joint_cell(label, y, z, x, e_n, H, v, D, ug - c - g, ug0 - g, ylo, yhi,
+                                     (qs, sym.D(qs), x)))
+            continue
         lam_inv = J @ ca.solve(D, J.T)
         f_x = J @ ca.solve(D, ug - c - g)
         if space == "task":  # + Jdot dq, with Jdot = sum_k dJ/dq_k dq_k
