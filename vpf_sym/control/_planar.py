@@ -84,14 +84,6 @@ class PlanarBandField(BandField):
     def dim(self) -> int:  # type: ignore[override]
         return 2
 
-    @property
-    def xi_r(self):
-        return None if self.lac is None else self.lac.xi_r
-
-    @property
-    def xi_n(self):
-        return None if self.lac is None else self.lac.xi_n
-
     def _v1(self, x):
         s, q, n = self.curve.project_full(x)
         qc = np.clip(q, 0.0, self.delta)

@@ -192,14 +192,6 @@ class SpatialBandField(BandField):
     def dim(self) -> int:  # type: ignore[override]
         return 3
 
-    @property
-    def xi_r(self):
-        return None if self.lac is None else self.lac.xi_r
-
-    @property
-    def xi_n(self):
-        return None if self.lac is None else self.lac.xi_n
-
     def with_lac(self, lac: NdLac) -> SpatialBandField:
         return replace(self, lac=lac)
 

@@ -98,11 +98,15 @@ class BandField:
 
     @property
     def xi_r(self):
-        return None
+        """The LAC's reference point on Gamma (in Gamma_T), or None before ``with_lac``."""
+        lac = getattr(self, "lac", None)
+        return None if lac is None else lac.xi_r
 
     @property
     def xi_n(self):
-        return None
+        """The LAC's cut point on Gamma (in Gamma_0), or None before ``with_lac``."""
+        lac = getattr(self, "lac", None)
+        return None if lac is None else lac.xi_n
 
     # ---- common ------------------------------------------------------------------------------
     def _pts(self, x) -> np.ndarray:
@@ -188,14 +192,6 @@ class _NdLacMixin:
         foot = x - np.maximum(q, 0.0)[:, None] * Qn
         chi = _kernel_chi(lac, foot)
         return qt, chi, 1.0 - chi
-
-    @property
-    def xi_r(self):
-        return None if self.lac is None else self.lac.xi_r
-
-    @property
-    def xi_n(self):
-        return None if self.lac is None else self.lac.xi_n
 
     def with_lac(self, lac: NdLac):
         return replace(self, lac=lac)  # type: ignore[type-var]
