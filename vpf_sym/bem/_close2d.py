@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from vpf_sym.bem import _fareval
 from vpf_sym.bem.boundary import Boundary
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(16)
@@ -65,6 +66,14 @@ class _Interpolant:
     def __call__(self, t: np.ndarray) -> np.ndarray:
         """Values ``(len(t), c)`` at parameters ``t`` (any real numbers)."""
         k = _HALF_STENCIL
+        jit = _fareval.kernels("_jit2d")
+        if jit is not None:
+            offs = np.arange(-k + 1, k + 1)
+            den = np.array([np.prod([o - q for q in offs if q != o]) for o in offs], dtype=float)
+            tt = np.ascontiguousarray(t, dtype=float).ravel()
+            res = np.empty((tt.size, self.fine.shape[1]))
+            jit.lagrange(self.fine, self.step, tt, offs.astype(float), den, res)
+            return res
         u = np.asarray(t, dtype=float).ravel() / self.step
         base = np.floor(u).astype(int)
         frac = u - base  # in [0, 1)
@@ -125,7 +134,13 @@ def close_sums(
     gradient: bool,
     is_outer: bool,
 ) -> tuple[np.ndarray, np.ndarray | None]:
-    """Curve ``b``'s part of V (and grad V) at near targets ``xs (m, 2)``."""
+    """Curve ``b``'s part of V (and grad V) at near targets ``xs (m, 2)``.
+
+    The fixed panels go through the compiled point-rule kernel of :mod:`._fareval` when it is
+    available (one fused pass per target, the three local panels left out), else through
+    NumPy; the graded panels are built per target with its own depth
+    ``ceil(log2(2 width / tau))`` (deeper levels would be empty panels), grouped by depth.
+    """
     n = b.size
     m = xs.shape[0]
     # fixed global panels (PANEL_SPACINGS node spacings wide): nodes, geometry, densities once
@@ -153,33 +168,51 @@ def close_sums(
     # -int_c d_nu Phi: 1 inside the outer curve, -1 inside a hole curve, 0 outside either
     enclosed = b.level(xs) < 0
     jump = np.where(enclosed, 1.0 if is_outer else -1.0, 0.0)
-    levels = int(np.clip(np.ceil(np.log2(2 * width / tau.min())), 1, _MAX_LEVELS))
-    val = np.empty(m)
-    grad = np.empty((m, 2)) if gradient else None
-    q_est = 2 * 16 * (levels + 1) + gt.size
-    step = max(1, _WORK // (q_est * 8))
-    for s in range(0, m, step):
-        g = np.arange(s, min(m, s + step))
-        wk = (keep[g][:, :, None] * gw[None]).reshape(g.size, -1)
-        fl = np.broadcast_to(gdens[:, 0], wk.shape)
-        dv = gdens[None, :, 1] - v_star[g, None]
-        v1, g1 = _sums(
-            xs[g], np.broadcast_to(gy, (g.size, *gy.shape)),
-            np.broadcast_to(gnu, (g.size, *gnu.shape)), wk * gs, fl, dv, log_scale, gradient,
-        )  # fmt: skip
-        pr, wr = _graded(tau[g], right[g] - t_star[g], levels)
-        pl, wl = _graded(tau[g], t_star[g] - left[g], levels)
-        t = np.concatenate([t_star[g, None] + pr, t_star[g, None] - pl], axis=1)
-        w = np.concatenate([wr, wl], axis=1)
-        y, d1, _ = b.region.curve(t.ravel())  # type: ignore[attr-defined]
-        speed = np.linalg.norm(d1, axis=1)
-        nu = sign * np.stack([d1[:, 1], -d1[:, 0]], axis=1) / speed[:, None]
-        dens = interp(t).reshape(*t.shape, 2)
-        v2, g2 = _sums(
-            xs[g], y.reshape(*t.shape, 2), nu.reshape(*t.shape, 2), w * speed.reshape(t.shape),
-            dens[..., 0], dens[..., 1] - v_star[g, None], log_scale, gradient,
-        )  # fmt: skip
-        val[g] = v1 + v2 + v_star[g] * jump[g]
-        if grad is not None and g1 is not None and g2 is not None:
-            grad[g] = g1 + g2
+    val = v_star * jump
+    grad = np.zeros((m, 2)) if gradient else None
+    gws = gw.ravel() * gs
+    fast = _fareval.point_sums_2d(
+        xs, gy, gnu, gws * gdens[:, 0], gws * gdens[:, 1], log_scale, wdl=gws, vstar=v_star,
+        skip=(((k0 - 1) % n_pan) * _GL_X.size, np.full(m, 3 * _GL_X.size)),
+    )  # fmt: skip
+    if fast is not None:  # compiled: fixed panels fused per target, the graded ones below
+        val += fast[0]
+        if grad is not None:
+            grad += fast[1]
+    # per-target grading depth (deeper levels would be empty panels): group equal depths
+    depth = np.clip(np.ceil(np.log2(2 * width / tau)), 1, _MAX_LEVELS).astype(int)
+    for levels in np.unique(depth):
+        sel = np.nonzero(depth == levels)[0]
+        q_est = 2 * 16 * (levels + 1) + (0 if fast is not None else gt.size)
+        step = max(1, _WORK // (q_est * 8))
+        for s in range(0, sel.size, step):
+            g = sel[s : s + step]
+            if fast is None:
+                wk = (keep[g][:, :, None] * gw[None]).reshape(g.size, -1)
+                fl = np.broadcast_to(gdens[:, 0], wk.shape)
+                dv = gdens[None, :, 1] - v_star[g, None]
+                v1, g1 = _sums(
+                    xs[g], np.broadcast_to(gy, (g.size, *gy.shape)),
+                    np.broadcast_to(gnu, (g.size, *gnu.shape)), wk * gs, fl, dv, log_scale,
+                    gradient,
+                )  # fmt: skip
+                val[g] += v1
+                if grad is not None and g1 is not None:
+                    grad[g] += g1
+            pr, wr = _graded(tau[g], right[g] - t_star[g], int(levels))
+            pl, wl = _graded(tau[g], t_star[g] - left[g], int(levels))
+            t = np.concatenate([t_star[g, None] + pr, t_star[g, None] - pl], axis=1)
+            w = np.concatenate([wr, wl], axis=1)
+            y, d1, _ = b.region.curve(t.ravel())  # type: ignore[attr-defined]
+            speed = np.linalg.norm(d1, axis=1)
+            nu = sign * np.stack([d1[:, 1], -d1[:, 0]], axis=1) / speed[:, None]
+            dens = interp(t).reshape(*t.shape, 2)
+            v2, g2 = _sums(
+                xs[g], y.reshape(*t.shape, 2), nu.reshape(*t.shape, 2),
+                w * speed.reshape(t.shape), dens[..., 0], dens[..., 1] - v_star[g, None],
+                log_scale, gradient,
+            )  # fmt: skip
+            val[g] += v2
+            if grad is not None and g2 is not None:
+                grad[g] += g2
     return val, grad

@@ -20,7 +20,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from vpf_sym.bem import _close2d as _close
-from vpf_sym.bem import _kernels
+from vpf_sym.bem import _fareval, _kernels
 from vpf_sym.bem.boundary import Boundary
 
 NEAR_FACTOR = 5.0  # trapezoid error ~ exp(-2 pi d / h): below 5 spacings use _close2d
@@ -81,10 +81,10 @@ def evaluate(
     grad = np.zeros(x.shape) if gradient else None
     far = ~near
     if np.any(far):
-        v, g = _kernels.point_sums(
-            x[far] - origin, b.nodes - origin, sign * b.normals,
-            b.weights * flux, b.weights * value, log_scale, gradient,
-        )  # fmt: skip
+        args = (x[far] - origin, b.nodes - origin, sign * b.normals,
+                b.weights * flux, b.weights * value, log_scale)  # fmt: skip
+        fast = _fareval.point_sums_2d(*args)
+        v, g = _kernels.point_sums(*args, gradient) if fast is None else fast
         val[far] = v
         if grad is not None and g is not None:
             grad[far] = g

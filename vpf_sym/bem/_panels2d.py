@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from vpf_sym.bem import _kernels
+from vpf_sym.bem import _fareval, _kernels
 from vpf_sym.bem.boundary import Boundary
 
 NEAR_FACTOR = 4.0  # closed forms for targets within this many (largest) panel lengths
@@ -99,6 +99,11 @@ def evaluate(
     Far from a panel (beyond ``NEAR_FACTOR`` panel lengths) its integral uses ``FAR_GAUSS``
     Gauss points (relative error ~ (1/8)^6 / 6! there); nearer, the closed forms above.
     """
+    fast = _fareval.panel_sums_2d(
+        b, sign, x, flux, value, log_scale, origin, NEAR_FACTOR * b.h, (_GX, _GW)
+    )
+    if fast is not None:  # compiled kernels: the same sums fused per target
+        return fast[0], (fast[1] if gradient else None)
     a, t = _frames(b)
     nu = sign * b.normals
     gy = a[:, None, :] + (b.weights[:, None] * _GX)[:, :, None] * t[:, None, :]

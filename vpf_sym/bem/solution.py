@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,6 +16,8 @@ __all__ = ["Diagnostics", "Solution"]
 
 POINT_CHUNK = 5000  # points per evaluation pass
 BOUNDARY_TOL = 1e-10  # points with |level| below this times the domain size count as on Gamma
+# per-solution kernel arguments of the compiled evaluation (kept out of the pickled state)
+_KERNEL_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 @dataclass(frozen=True)
@@ -93,6 +96,12 @@ class Solution:
         2-D panels integrate exactly, 3-D triangles integrate exactly within two element sizes;
         N >= 4 patches use a refined rule within one patch size (accuracy degrades closer).
 
+        Speed: with ``numba`` installed the sums run in compiled kernels (:mod:`._fareval`),
+        about 10-20 us of CPU per point for V and grad V with 1,000 elements in 2-D and 3-D
+        (10,000 points at once; the first call in a fresh environment compiles for a few
+        seconds, then numba's disk cache is used); without it, the NumPy path (10-50x slower).
+        ``VPF_SYM_JIT=0`` forces the NumPy path, ``VPF_SYM_THREADS`` caps the threads.
+
         Inside/outside is judged on the exact shapes (circle, sphere, ellipsoid, box, rounded
         rectangle; polygons and meshes as given). Flat facets of a discretised sphere lie up to
         O(h^2) inside it: points in that thin gap pass the check but lie outside the discrete
@@ -133,7 +142,10 @@ class Solution:
                 v, g = _panels2d.evaluate(b, sign, p, flux, value, self.log_scale, gradient, origin)
             else:
                 ex = self.excess[k] if self.excess else None
-                v, g = _collocation.evaluate(b, sign, p, flux, value, gradient, origin, ex)
+                cache = _KERNEL_CACHE.setdefault(self, {})
+                v, g = _collocation.evaluate(
+                    b, sign, p, flux, value, gradient, origin, ex, cache=cache
+                )
             val += v
             if grad is not None and g is not None:
                 grad += g
