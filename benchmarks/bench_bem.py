@@ -139,61 +139,133 @@ def panel_bie_annulus(n: int, points: np.ndarray) -> dict | None:
     return {"unknowns": 2 * n, "setup": t1 - t0, "eval": t2 - t1, "error": _rel(v, z3(points))}
 
 
-def eval_speed(kind: str, m: int = 10_000, scale: int = 1) -> dict:
-    """Seconds per point for V and grad V with ~1,000 boundary elements, m points at once.
-
-    ``scale`` > 1 divides the element counts (smoke runs).
-    """
+def _eval_domain(kind: str, scale: int):
+    """Problem of the evaluation benchmark: ~1,000 elements (``scale`` > 1 divides them)."""
     if kind == "2-D Nystrom":
         n = 500 // scale
-        dom = bem.Domain(outer=bem.sphere([0, 0], 2.0, n), holes=[bem.sphere([0, 0], 1.0, n)])
-        f = z3
-    elif kind == "2-D panels":
+        return bem.Domain(outer=bem.sphere([0, 0], 2.0, n), holes=[bem.sphere([0, 0], 1.0, n)]), z3
+    if kind == "2-D panels":
         sq = [[-2, -2], [2, -2], [2, 2], [-2, 2]]
         hole = [[-1, -1], [-1, 1], [1, 1], [1, -1]][::-1]
-        dom = bem.Domain(
-            outer=bem.polygon(sq, max_panel=16 * scale / 500),
-            holes=[bem.polygon(hole, max_panel=8 * scale / 500)],
-        )
-        f = z3
-    else:
+        dom = bem.Domain(outer=bem.polygon(sq, max_panel=16 * scale / 500),
+                         holes=[bem.polygon(hole, max_panel=8 * scale / 500)])  # fmt: skip
+        return dom, z3
+    if kind == "3-D triangles":
         f3 = max(1, 5 // scale)
-        dom = bem.Domain(
-            outer=bem.sphere([0, 0, 0], 2.0, f3), holes=[bem.sphere([0, 0, 0], 1.0, f3)]
-        )
-        f = shell_u
+        z = np.zeros(3)
+        return bem.Domain(outer=bem.sphere(z, 2.0, f3), holes=[bem.sphere(z, 1.0, f3)]), shell_u
+    dim, res = {"4-D patches": (4, 3), "5-D patches": (5, 2), "6-D patches": (6, 2)}[kind]
+    z, x0 = np.zeros(dim), np.zeros(dim)
+    x0[:2] = [0.3, -0.2]
+    res = max(1, res // scale)
+    dom = bem.Domain(outer=bem.sphere(z, 2.0, res), holes=[bem.sphere(z, 1.0, res)])
+    return dom, lambda q: bem.fundamental(q - x0)
+
+
+def _near_fraction(dom, p: np.ndarray) -> float:
+    """Fraction of the points that need a near rule for at least one element."""
+    from scipy.spatial import cKDTree
+
+    from vpf_sym.bem import _collocation, _nystrom2d, _panels2d
+
+    near = np.zeros(len(p), dtype=bool)
+    for b in dom.boundaries:
+        if b.kind in ("nystrom", "panel2d"):
+            fac = _nystrom2d.NEAR_FACTOR if b.kind == "nystrom" else _panels2d.NEAR_FACTOR
+            near |= cKDTree(b.nodes).query(p)[0] <= fac * b.h
+        else:
+            near[np.unique(_collocation.near_pairs(b, p)[0])] = True
+    return float(near.mean())
+
+
+def _timed(fn, repeats: int) -> tuple[float, float, tuple]:
+    """Best wall and CPU seconds of ``repeats`` calls, and the last result."""
+    walls, cpus, out = [], [], ()
+    for _ in range(repeats):
+        t0, c0 = time.perf_counter(), time.process_time()
+        out = fn()
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    return min(walls), min(cpus), out
+
+
+def eval_speed(kind: str, m: int = 10_000, scale: int = 1, repeats: int = 3) -> dict:
+    """Seconds per point for V and grad V, m points uniform in the band, evaluated at once.
+
+    "after": the compiled kernels (``vpf_sym.bem._fareval``; the first call compiles or loads
+    them, excluded by a warm-up); "before": the NumPy path (``VPF_SYM_JIT=0``), timed once.
+    Deviation: max over points of |after - before| / max |before|, for V and for grad V.
+    ``scale`` > 1 divides the element counts (smoke runs).
+    """
+    from vpf_sym.bem import _fareval
+
+    dom, f = _eval_domain(kind, scale)
     sol = bem.solve(dom, dirichlet=f)
-    dim = dom.dim
     rng = np.random.default_rng(1)
-    pts = rng.uniform(-2, 2, (6 * m, dim))
-    lv = dom.level(pts)
-    out: dict[str, float] = {"elements": dom.size}
-    for label, sel in (("all", lv < -1e-3), ("far", lv < -5 * max(b.h for b in dom.boundaries))):
-        p = pts[sel][:m]
-        out[label + "_n"] = len(p)
-        out[label] = float("nan")
-        if len(p):
-            t0 = time.perf_counter()
-            sol.evaluate(p)
-            out[label] = (time.perf_counter() - t0) / len(p)
+    pts = rng.uniform(-2.0, 2.0, (int(m * 2**dom.dim * 2 / 3) + 100, dom.dim))
+    p = pts[dom.level(pts) < -1e-3][:m]
+    out: dict = {"elements": dom.size, "n": len(p), "near": _near_fraction(dom, p)}
+    sol.evaluate(p[:10])  # compile / load the kernels
+    wall, cpu, (v1, g1) = _timed(lambda: sol.evaluate(p), repeats)
+    old = os.environ.get(_fareval.ENV_SWITCH)
+    os.environ[_fareval.ENV_SWITCH] = "0"
+    try:
+        before, _, (v0, g0) = _timed(lambda: sol.evaluate(p), 1)
+    finally:
+        if old is None:
+            del os.environ[_fareval.ENV_SWITCH]
+        else:
+            os.environ[_fareval.ENV_SWITCH] = old
+    out.update(after=wall / len(p), after_cpu=cpu / len(p), before=before / len(p),
+               dev_v=float(np.abs(v1 - v0).max() / np.abs(v0).max()),
+               dev_g=float(np.abs(g1 - g0).max() / np.abs(g0).max()))  # fmt: skip
     return out
 
 
-def nd_solve(dim: int, res: int) -> dict:
-    """N-D shell 1 < r < 2: radial ``A + B r^(2-N)`` and ``Phi(x - x0)``, x0 inside the hole."""
+EVAL_KINDS = ["2-D Nystrom", "2-D panels", "3-D triangles", "4-D patches", "5-D patches",
+              "6-D patches"]  # fmt: skip
+
+
+def _print_eval(quick: bool) -> None:
+    print("\n## Evaluation of V and grad V, ~1,000 boundary elements (us per point)\n")
+    print(f"Load average before: {os.getloadavg()[0]:.1f} ({os.cpu_count()} cores). Points "
+          "uniform in the band (level < -1e-3), all at once (N-D: 2,000 points); after = "
+          "compiled kernels (best of 3, wall and CPU time), before = NumPy path "
+          "(VPF_SYM_JIT=0, wall); deviation = max |after - before| / max |before|.\n")  # fmt: skip
+    print("| boundary | elements | points | near fraction | before us/pt | after us/pt (wall) | "
+          "after us/pt (CPU) | max rel. dev. V / grad V |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|")
+    for kind in EVAL_KINDS:
+        m = 200 if quick else (2000 if kind[0] in "456" else 10_000)
+        e = eval_speed(kind, m, 5 if quick else 1, 1 if quick else 3)
+        print(f"| {kind} | {e['elements']} | {e['n']} | {e['near']:.2f} | "
+              f"{e['before'] * 1e6:.1f} | {e['after'] * 1e6:.1f} | {e['after_cpu'] * 1e6:.1f} | "
+              f"{e['dev_v']:.1e} / {e['dev_g']:.1e} |")  # fmt: skip
+    print(f"\nLoad average after: {os.getloadavg()[0]:.1f}.")
+
+
+def nd_solve(dim: int, res: int, points: int = 200) -> dict:
+    """N-D shell 1 < r < 2: radial ``A + B r^(2-N)`` and ``Phi(x - x0)``, x0 inside the hole.
+
+    Times: assembly and LU solve of the radial problem (the fundamental one costs the same),
+    and evaluation of V at ``points`` mid-shell points.
+    """
     z = np.zeros(dim)
-    t0 = time.perf_counter()
     dom = bem.Domain(outer=bem.sphere(z, 2.0, res), holes=[bem.sphere(z, 1.0, res)])
     sol = bem.solve(dom, dirichlet={"outer": 0.0, 0: 1.0})
-    t1 = time.perf_counter()
     b = 1.0 / (1.0 - 2.0 ** (2 - dim))
-    p = shell_points(dim, 200, 1.4, 1.6)
+    p = shell_points(dim, points, 1.4, 1.6)
     exact = -b * 2.0 ** (2 - dim) + b * np.linalg.norm(p, axis=1) ** (2 - dim)
+    t0 = time.perf_counter()
+    err = _rel(sol.potential(p), exact)
+    t1 = time.perf_counter()
     x0 = np.zeros(dim)
     x0[:2] = [0.3, -0.2]
     f = lambda q: bem.fundamental(q - x0)  # noqa: E731
     fund = bem.solve(dom, dirichlet=f)
-    return {"unknowns": dom.size, "setup": t1 - t0, "error": _rel(sol.potential(p), exact),
+    d = sol.diagnostics
+    return {"unknowns": dom.size, "assembly": d.assembly_seconds, "solve": d.solve_seconds,
+            "eval": (t1 - t0) / len(p), "error": err,
             "fund_error": _rel(fund.potential(p), f(p))}  # fmt: skip
 
 
@@ -276,22 +348,16 @@ def main(argv: list[str] | None = None) -> int:
         for name, row in rows:
             print(f"| {name} | {row['unknowns']} | {row['setup']:.3f} | {row['eval']:.3f} | "
                   f"{row['error']:.1e} |")  # fmt: skip
-    print("\n## Evaluation of V and grad V, ~1,000 boundary elements (us per point)\n")
-    print("| boundary | elements | points in band | us/pt | points >= 5h from Gamma | us/pt |")
-    print("|---|---|---|---|---|---|")
-    for kind in ["2-D Nystrom", "2-D panels", "3-D triangles"]:
-        e = eval_speed(kind, 200, 5) if args.quick else eval_speed(kind)
-        print(f"| {kind} | {e['elements']} | {e['all_n']} | {e['all'] * 1e6:.1f} | {e['far_n']} | "
-              f"{e['far'] * 1e6:.1f} |")  # fmt: skip
+    _print_eval(args.quick)
     print("\n## N-D shells, Dirichlet (max rel. error at 1.4 < r < 1.6)\n")
-    print("| N | resolution | unknowns | assembly + solve [s] (radial) | radial error | "
-          "fundamental-solution error |")  # fmt: skip
-    print("|---|---|---|---|---|---|")
-    cases = [(4, 2)] if args.quick else [(4, 3), (4, 4), (4, 6), (5, 2), (5, 3), (6, 2), (6, 3)]
+    print("| N | resolution | unknowns | assembly [s] | solve [s] | evaluation [ms/point] | "
+          "radial error | fundamental-solution error |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|")
+    cases = [(4, 2)] if args.quick else [(4, 2), (4, 3), (4, 4), (5, 2), (5, 3), (6, 1), (6, 2)]
     for dim, res in cases:
-        r = nd_solve(dim, res)
-        print(f"| {dim} | {res} | {r['unknowns']} | {r['setup']:.1f} | {r['error']:.1e} | "
-              f"{r['fund_error']:.1e} |")  # fmt: skip
+        r = nd_solve(dim, res, 50 if dim >= 6 else 200)
+        print(f"| {dim} | {res} | {r['unknowns']} | {r['assembly']:.1f} | {r['solve']:.2f} | "
+              f"{r['eval'] * 1e3:.0f} | {r['error']:.1e} | {r['fund_error']:.1e} |")  # fmt: skip
     return 0
 
 

@@ -13,12 +13,14 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from vpf_sym.bem import _kernels
+from vpf_sym.bem import _fareval, _kernels, _patch_quad
+from vpf_sym.bem._patches import PatchGeometry
 from vpf_sym.bem._triangle import triangle_terms
 from vpf_sym.bem.boundary import Boundary
 from vpf_sym.bem.green import sphere_area
 
-NEAR_FACTOR = {"triangles": 2.0, "patches": 1.0}  # accurate rule below this many sizes h
+NEAR_FACTOR = {"triangles": 2.0, "patches": 2.5}  # accurate rule below this many sizes h
+# (patches: the adaptive rule may split pieces out to ~ETA sqrt(N-1) sizes, see _patch_quad)
 PAIR_CHUNK = 200_000  # (pair x rule point) entries per near-field work block
 
 
@@ -83,6 +85,8 @@ def _accurate(b: Boundary, sign: float, x: np.ndarray, cols: np.ndarray, gradien
         c = 1 / (4 * np.pi)
         gk = None if g_om is None else sign * c * g_om
         return c * i_s, sign * c * om, None if g_s is None else c * g_s, gk
+    if b.geometry is not None:  # patches: adaptive subdivision with the exact map
+        return _patch_quad.near_sums(b.geometry, sign, x, cols, gradient)  # type: ignore[arg-type]
     return _rule_sums(
         x, b.near_points[cols], b.near_weights[cols], sign * b.point_normals(True)[cols], gradient
     )
@@ -127,6 +131,8 @@ def columns(
     w = b.quad_weights.reshape(1, n, q)
     s_mat = np.einsum("mnq,nq->mn", g.reshape(m, n, q), w[0])
     k_mat = np.einsum("mnq,nq->mn", dl.reshape(m, n, q), w[0])
+    if b.kind == "patches" and b.geometry is not None:  # every pair the adaptive rule splits
+        pairs = _near_pairs(b, x, _patch_quad.reach(dim, _patch_quad.eta_nodes(dim)))
     rows, cols = near_pairs(b, x) if pairs is None else pairs
     corr = None
     excess = live_excess(excess)
@@ -134,7 +140,16 @@ def columns(
         corr = g @ (w[0] * excess[0]).ravel() - dl @ (w[0] * excess[1]).ravel()
         corr += _near_excess(b, sign, x, rows, cols, excess)
     is_self = cols == self_idx[rows]
-    if b.kind == "patches":
+    if b.kind == "patches" and b.geometry is not None:
+        keep = ~is_self
+        geom: PatchGeometry = b.geometry  # type: ignore[assignment]
+        eta = _patch_quad.eta_nodes(dim)
+        xs, cs = x[rows[keep]], cols[keep]
+        s_near, k_near, _, _ = _patch_quad.near_sums(geom, sign, xs, cs, False, eta)
+        s_mat[rows[keep], cols[keep]] = s_near
+        k_mat[rows[keep], cols[keep]] = k_near
+        s_mat[rows[is_self], cols[is_self]] = b.self_single[cols[is_self]]
+    elif b.kind == "patches":
         keep = ~is_self
         s_near, k_near, _, _ = _accurate(b, sign, x[rows[keep]], cols[keep], False)
         s_mat[rows[keep], cols[keep]] = s_near
@@ -175,16 +190,33 @@ def evaluate(
     origin: np.ndarray,
     excess: tuple | None = None,
     pairs: tuple[np.ndarray, np.ndarray] | None = None,
+    cache: dict | None = None,
 ) -> tuple[np.ndarray, np.ndarray | None]:
     """Contribution of the elements of ``b`` to [15] (and [16]) at targets ``x (m, N)``.
 
     Element constants ``flux, value (n,)`` (closed-form / refined near field), plus, if given,
     ``excess = (flux_far, value_far, flux_near, value_near)``: known data minus the constants at
-    the far (``(n, q)``) and near (``(n, p)``) rule points.
+    the far (``(n, q)``) and near (``(n, p)``) rule points. Without ``pairs`` the compiled
+    kernels of :mod:`._fareval` are used when available (``cache``: see there): entirely for
+    triangles and plain patches; for patches with an exact ``geometry`` (near rule
+    :func:`_accurate`, adaptive) the far rule only, the near pairs then as below.
     """
-    n, q = b.quad_weights.shape
-    dim = x.shape[1]
     excess = live_excess(excess)
+    n, q = b.quad_weights.shape
+    if pairs is None:  # compiled kernels: same sums fused per target (see _fareval)
+        own = b.kind == "patches" and getattr(b, "geometry", None) is not None
+        near = near_pairs(b, x) if own else None
+        fast = _fareval.element_sums(
+            b, sign, x, flux, value, gradient, origin, excess, NEAR_FACTOR[b.kind], cache, near
+        )
+        if fast is not None and near is None:
+            return fast
+        if fast is not None and near is not None:
+            rule = None
+            if excess is not None:
+                rule = (b.near_points, b.near_weights, b.point_normals(True), *excess[2:])
+            return _add_near(b, sign, x, flux, value, gradient, near, rule, *fast)
+    dim = x.shape[1]
     wq = b.quad_weights
     fq = np.repeat(flux, q) if excess is None else (flux[:, None] + excess[0]).ravel()
     vq = np.repeat(value, q) if excess is None else (value[:, None] + excess[1]).ravel()
@@ -193,9 +225,6 @@ def evaluate(
         sign * b.point_normals().reshape(-1, dim), wq.ravel() * fq, wq.ravel() * vq, 1.0, gradient,
         b.kind == "patches",  # odd Gauss orders put a far point on the node (a self pair)
     )  # fmt: skip
-    rows, cols = near_pairs(b, x) if pairs is None else pairs
-    if rows.size == 0:
-        return val, grad
     # replace the far rule on near pairs: constants in closed form, excess on the near rule;
     # the far rule (negative weights) and the excess's near rule are one merged rule
     pts, wts, nrm = b.quad_points, -wq, b.point_normals()
@@ -206,44 +235,38 @@ def evaluate(
         nrm = np.concatenate([nrm, b.point_normals(True)], axis=1)
         fr = np.concatenate([fr, excess[2]], axis=1)
         vr = np.concatenate([vr, excess[3]], axis=1)
+    near = near_pairs(b, x) if pairs is None else pairs
+    return _add_near(b, sign, x, flux, value, gradient, near, (pts, wts, nrm, fr, vr), val, grad)
+
+
+def _add_near(b, sign, x, flux, value, gradient, pairs, rule, val, grad):
+    """Adds to ``val, grad`` the near pairs: :func:`_accurate` for the element constants plus
+    the per-point ``rule = (points, weights, normals, flux, value)`` (each ``(n, r, ...)``;
+    None: no rule), summed per target."""
+    rows, cols = pairs
+    if rows.size == 0:
+        return val, grad
+    dim = x.shape[1]
     add = np.empty(rows.size)
     gadd = np.empty((rows.size, dim)) if gradient else None
-    step = max(1, PAIR_CHUNK // pts.shape[1])  # cache-sized work arrays
+    step = max(1, PAIR_CHUNK // (1 if rule is None else rule[0].shape[1]))  # cache-sized
     for lo in range(0, rows.size, step):
         sl = slice(lo, lo + step)
         xs, cs = x[rows[sl]], cols[sl]
-        es, _, egs, _ = _rule_sums(
-            xs, pts[cs], wts[cs], sign * nrm[cs], gradient, fr[cs], vr[cs]
-        )  # fmt: skip
         s_, k_, gs, gk = _accurate(b, sign, xs, cs, gradient)
-        add[sl] = s_ * flux[cs] - k_ * value[cs] + es
+        add[sl] = s_ * flux[cs] - k_ * value[cs]
         if gadd is not None:
-            gadd[sl] = gs * flux[cs, None] - gk * value[cs, None] + egs  # type: ignore[operator]
+            gadd[sl] = gs * flux[cs, None] - gk * value[cs, None]  # type: ignore[operator]
+        if rule is not None:
+            pts, wts, nrm, fr, vr = rule
+            es, _, egs, _ = _rule_sums(
+                xs, pts[cs], wts[cs], sign * nrm[cs], gradient, fr[cs], vr[cs]
+            )  # fmt: skip
+            add[sl] += es
+            if gadd is not None:
+                gadd[sl] += egs
     val += np.bincount(rows, add, minlength=len(x))
     if grad is not None and gadd is not None:
         for i in range(dim):
             grad[:, i] += np.bincount(rows, gadd[:, i], minlength=len(x))
-    return val, grad
-    xs = x[rows]
-    nu = sign * b.point_normals()[cols]
-    # replace the far rule on near pairs: constants in closed form, excess on the near rule
-    fs, fk, fgs, fgk = _rule_sums(
-        xs, b.quad_points[cols], b.quad_weights[cols], nu, gradient,
-        fq.reshape(n, q)[cols], vq.reshape(n, q)[cols],
-    )  # fmt: skip
-    s, k, gs, gk = _accurate(b, sign, xs, cols, gradient)
-    add = s * flux[cols] - k * value[cols] - fs
-    if gradient:
-        gadd = gs * flux[cols, None] - gk * value[cols, None] - fgs  # type: ignore[operator]
-    if excess is not None:
-        es, _, egs, _ = _rule_sums(
-            xs, b.near_points[cols], b.near_weights[cols], sign * b.point_normals(True)[cols],
-            gradient, excess[2][cols], excess[3][cols],
-        )  # fmt: skip
-        add += es
-        if gradient:
-            gadd += egs
-    np.add.at(val, rows, add)
-    if grad is not None:
-        np.add.at(grad, rows, gadd)
     return val, grad

@@ -1,27 +1,31 @@
 """Surface patches for N >= 4: cube-facet grids mapped onto hyperspheres, ellipsoids and boxes.
 
 The boundary of the cube ``[-1, 1]^N`` has 2N facets; each is split into a grid of cells, and a map
-``F`` takes facet points to the surface (radial projection for spheres and ellipsoids, an affine
-map for boxes). Each cell becomes one patch: node ``F(centre)``, normal, measure and tensor
-Gauss rules (exact map, with the exact normal at every rule point: the double-layer kernel needs
-it, a centre normal costs an O(h) error across boundaries), plus the self-integral of the
-fundamental solution over the tangent cell.
+``F`` takes facet points to the surface. Spheres and ellipsoids use the *equiangular* cube map
+``w_j = tan(pi u_j / 4)``, ``F(u) = c + a * w / |w|`` (the gnomonic map ``w = u`` compresses the
+facet corners by ``N^(N/2)`` in area, 216x at N = 6, which wrecks fixed-order quadrature on
+coarse patches); boxes use the affine map. Each cell becomes one patch: node ``F(centre)``,
+normal, measure, tensor Gauss rules (exact map, exact normal at every rule point) and the
+self-integral of the fundamental solution by a pyramid rule. The cell itself (facet point of its
+centre, half sizes, facet axis) is kept in :class:`PatchGeometry` so that near-field integrals
+can subdivide it with the exact map (:mod:`._patch_quad`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
 from vpf_sym.bem.green import sphere_area
 
-MapFn = Callable[[np.ndarray, int, int], tuple[np.ndarray, np.ndarray, np.ndarray]]
-_GAUSS_FAR = {4: 3, 5: 3}  # Gauss points per axis of the far-field rule by N (else 2): 3^(N-1)
-# points cut the cross-boundary and evaluation error ~5x at N = 4, 5; 3^5 at N >= 6 cost too much
-_GAUSS_NEAR = 3  # Gauss points per axis of a patch's refined (near-field) rule
-_GAUSS_SELF = 4  # Gauss points per axis on the faces of the self-integral pyramids
-_GAUSS_T = 6  # Gauss points along the pyramid axis (curved self-integral)
+_GAUSS_FAR = {4: 3}  # Gauss points per axis of the far-field rule by N (else 2): pairs
+# closer than ~ETA diameters get the adaptive rule (_patch_quad), beyond it 2^(N-1) points err
+# ~3e-3 per pair; at N = 5 the 3^4-point rule took 85 % of the assembly time for no accuracy
+_GAUSS_NEAR = 3  # Gauss points per axis of a patch's refined rule (known-data deviation)
+_GAUSS_SELF = {4: 6, 5: 5}  # per axis on the faces of the self-integral pyramids (else 4):
+# the face integrand has poles at distance ~1 from faces of size 2, error ~ 2.4^(-2 g)
+_GAUSS_T = 8  # Gauss points along the pyramid axis (smooth after the t^(N-2) cancellation)
 
 
 def facet_cells(dim: int, counts: np.ndarray, k: int):
@@ -33,154 +37,189 @@ def facet_cells(dim: int, counts: np.ndarray, k: int):
     return centres, half
 
 
-class _Map:
-    """A facet map with a flag: are all 2N facets congruent (equal axes)?"""
+class SphereMap:
+    """Equiangular cube-surface map onto the ellipsoid ``c + a w/|w|``, ``w = tan(pi u / 4)``.
 
-    def __init__(self, fn, congruent: bool, flat: bool):
-        self.fn, self.congruent, self.flat = fn, congruent, flat
-
-    def __call__(self, u: np.ndarray, k: int, side: int):
-        return self.fn(u, k, side)
-
-
-def sphere_map(center: np.ndarray, axes: np.ndarray) -> MapFn:
-    """Map ``u`` on facet (k, side) to the ellipsoid ``center + axes * p/|p|``; axes may be equal.
-
-    Returns ``(x (m, N), J (m, N, N-1), normal (m, N))`` where J = dx/du.
+    Picklable (no closures): boundaries travel to worker processes with their solutions.
     """
 
-    def fn(u: np.ndarray, k: int, side: int):
-        dim = u.shape[1] + 1
-        p = np.insert(u, k, float(side), axis=1)
-        rho = np.linalg.norm(p, axis=1)
-        ph = p / rho[:, None]
-        proj = (np.eye(dim)[None] - ph[:, :, None] * ph[:, None, :]) / rho[:, None, None]
-        jac = np.delete(proj, k, axis=2) * axes[None, :, None]
-        nrm = ph / axes
-        return center + axes * ph, jac, nrm / np.linalg.norm(nrm, axis=1, keepdims=True)
+    flat = False
 
-    return _Map(fn, bool(np.all(axes == axes[0])), False)
+    def __init__(self, center: np.ndarray, axes: np.ndarray):
+        self.center = np.asarray(center, dtype=float)
+        self.axes = np.asarray(axes, dtype=float)
+        self.congruent = bool(np.all(self.axes == self.axes[0]))  # all 2N facets alike
 
+    def surface(self, u: np.ndarray, k: np.ndarray | int) -> tuple[np.ndarray, ...]:
+        """Points ``x (..., N)``, area density ``dS/du (...)`` and unit normals ``(..., N)``.
 
-def box_map(lower: np.ndarray, upper: np.ndarray) -> MapFn:
-    """Affine map of facet (k, side) of ``[-1, 1]^N`` onto the box face."""
-    mid, half = (lower + upper) / 2, (upper - lower) / 2
-
-    def fn(u: np.ndarray, k: int, side: int):
-        m, dim = u.shape[0], u.shape[1] + 1
-        p = np.insert(u, k, float(side), axis=1)
-        jac = np.broadcast_to(np.delete(np.diag(half), k, axis=1), (m, dim, dim - 1))
-        nrm = np.zeros((m, dim))
-        nrm[:, k] = side
-        return mid + half * p, jac, nrm
-
-    return _Map(fn, False, True)
+        ``u (..., N)`` are cube-surface points (``|u_k| = 1`` on facet ``k``). With
+        ``w = tan(pi u / 4)``, ``omega = w/|w|``: ``dOmega = du_w / |w|^N`` (radial projection of
+        the facet ``w_k = +-1``), ``dS = prod(a) |omega / a| dOmega`` (linear image of the unit
+        sphere) and ``du_w = prod_{j != k} (pi/4)(1 + w_j^2) du``.
+        """
+        del k  # the formula is the same on every facet (w_k^2 = 1)
+        w = np.tan(np.pi / 4 * u)
+        rho = np.linalg.norm(w, axis=-1)
+        om = w / rho[..., None]
+        q = om / self.axes
+        qn = np.linalg.norm(q, axis=-1)
+        stretch = np.prod(np.pi / 4 * (1 + w * w), axis=-1) / (np.pi / 2)
+        ds = np.prod(self.axes) * qn * stretch / rho ** u.shape[-1]
+        return self.center + self.axes * om, ds, q / qn[..., None]
 
 
-def _gram(jac: np.ndarray) -> np.ndarray:
-    return np.sqrt(np.linalg.det(np.einsum("mij,mik->mjk", jac, jac)))
+class BoxMap:
+    """Affine map of facet k of ``[-1, 1]^N`` onto the face of the box ``[lower, upper]``."""
+
+    flat = True
+    congruent = False
+
+    def __init__(self, lower: np.ndarray, upper: np.ndarray):
+        lo, hi = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+        self.mid, self.half = (lo + hi) / 2, (hi - lo) / 2
+
+    def surface(self, u: np.ndarray, k: np.ndarray | int) -> tuple[np.ndarray, ...]:
+        """As :meth:`SphereMap.surface`; ``k``: facet axis (int or array over ``u.shape[:-1]``)."""
+        kk = np.broadcast_to(np.asarray(k), u.shape[:-1])
+        ds = np.prod(self.half) / self.half[kk]
+        nrm = np.zeros(u.shape)
+        side = np.take_along_axis(u, kk[..., None], axis=-1)
+        np.put_along_axis(nrm, kk[..., None], np.sign(side), axis=-1)
+        return self.mid + self.half * u, ds, nrm
 
 
-def _tensor_gauss(dim: int, g: int) -> tuple[np.ndarray, np.ndarray]:
+def sphere_map(center: np.ndarray, axes: np.ndarray) -> SphereMap:
+    """Facet map onto the ellipsoid with semi-axes ``axes`` (equal axes: a sphere)."""
+    return SphereMap(center, axes)
+
+
+def box_map(lower: np.ndarray, upper: np.ndarray) -> BoxMap:
+    """Facet map onto the box ``[lower, upper]``."""
+    return BoxMap(lower, upper)
+
+
+@dataclass(frozen=True, eq=False)
+class PatchGeometry:
+    """The cells behind the patches of one boundary (for subdivision with the exact map).
+
+    Attributes:
+        fmap: :class:`SphereMap` or :class:`BoxMap`.
+        centre: cube-surface point of each cell centre ``(n, N)`` (``centre[i, axis[i]] = +-1``).
+        half: half sizes of each cell in cube coordinates ``(n, N)``, 0 along ``axis``.
+        axis: facet axis of each cell ``(n,)``.
+    """
+
+    fmap: SphereMap | BoxMap
+    centre: np.ndarray
+    half: np.ndarray
+    axis: np.ndarray
+
+    def surface(self, u: np.ndarray, k: np.ndarray | int):
+        """``fmap.surface``: points, area densities and normals at cube points ``u (..., N)``."""
+        return self.fmap.surface(u, k)
+
+
+def tensor_gauss(dim: int, g: int) -> tuple[np.ndarray, np.ndarray]:
+    """Tensor Gauss-Legendre rule on ``[-1, 1]^dim``: points ``(g^dim, dim)``, weights."""
     x, w = np.polynomial.legendre.leggauss(g)
     pts = np.stack(np.meshgrid(*([x] * dim), indexing="ij"), axis=-1).reshape(-1, dim)
     wts = np.prod(np.stack(np.meshgrid(*([w] * dim), indexing="ij"), axis=-1), axis=-1).ravel()
     return pts, wts
 
 
-def self_single(jac: np.ndarray) -> np.ndarray:
-    """Integral of Phi(|J s|) Gram(J) over s in [-1, 1]^(N-1), per patch ``J (m, N, N-1)``.
+def cell_rule(geom: PatchGeometry, idx: np.ndarray, g: int):
+    """Tensor Gauss rule with ``g`` points per axis on cells ``idx``: ``(x, w, normals)``.
 
-    Pyramids from the centre to each face of the reference cell: with ``s = t p``, ``p`` on the
-    face, the radial integral is exact (``int_0^1 t^(2-N) t^(N-2) dt = 1``), leaving a smooth
-    integral over the (N-2)-dimensional face done with tensor Gauss.
+    Shapes ``(len(idx), g^(N-1), N)``, ``(len(idx), g^(N-1))``; weights include ``dS/du``.
     """
-    m, dim, d1 = jac.shape
-    fp, fw = _tensor_gauss(d1 - 1, _GAUSS_SELF)
-    total = np.zeros(m)
-    for k in range(d1):
-        for side in (-1.0, 1.0):
-            p = np.insert(fp, k, side, axis=1)  # (q, N-1)
-            r = np.linalg.norm(np.einsum("mij,qj->mqi", jac, p), axis=2)
-            total += (r ** (2.0 - dim)) @ fw
-    return total * _gram(jac) / ((dim - 2) * sphere_area(dim))
+    dim = geom.centre.shape[1]
+    gp, gw = tensor_gauss(dim - 1, g)
+    c, h, k = geom.centre[idx], geom.half[idx], geom.axis[idx]
+    full = np.zeros((len(idx), len(gw), dim))
+    for a in range(dim):  # scatter the N-1 rule coordinates around the facet axis
+        sel = k == a
+        full[sel] = np.insert(gp, a, 0.0, axis=1)[None]
+    u = c[:, None, :] + full * h[:, None, :]
+    x, ds, nrm = geom.surface(u, k[:, None])
+    vol = np.prod(np.where(h > 0, h, 1.0), axis=1)
+    return x, ds * gw * vol[:, None], nrm
 
 
-def curved_self_single(
-    fmap: MapFn, k: int, side: int, centres: np.ndarray, half: np.ndarray
-) -> np.ndarray:
-    """Self-integral of Phi over the *curved* patches of facet (k, side), from their centres.
+def self_single(geom: PatchGeometry, idx: np.ndarray) -> np.ndarray:
+    """Integral of Phi over cells ``idx`` seen from their own nodes ``F(centre)``, ``(len(idx),)``.
 
-    Pyramids in parameter space: ``u = u_c + t p half`` with ``p`` on a face of ``[-1, 1]^(N-1)``;
-    ``t^(N-2) Phi(|F(u) - F(u_c)|) Gram(u)`` is smooth in t, so Gauss in t and on the face.
+    Pyramids in cube coordinates from the centre to each face of the cell: ``u = u_c + t p half``,
+    ``p`` on a face of ``[-1, 1]^(N-1)``; the Jacobian ``t^(N-2)`` cancels ``Phi ~ t^(2-N)``,
+    leaving an integrand smooth in ``t`` and on the face (tensor Gauss in both).
     """
-    dim = centres.shape[1] + 1
-    xc = fmap(centres, k, side)[0]
+    dim = geom.centre.shape[1]
+    d1 = dim - 1
+    c, h, k = geom.centre[idx], geom.half[idx], geom.axis[idx]
+    xc = geom.surface(c, k)[0]
     tx, tw = np.polynomial.legendre.leggauss(_GAUSS_T)
     tx, tw = (tx + 1) / 2, tw / 2
-    fp, fw = _tensor_gauss(dim - 2, _GAUSS_SELF if dim <= 4 else _GAUSS_SELF - 1)
-    total = np.zeros(len(centres))
-    for j in range(dim - 1):
+    fp, fw = tensor_gauss(d1 - 1, _GAUSS_SELF.get(dim, 4))
+    vol = np.prod(np.where(h > 0, h, 1.0), axis=1)
+    total = np.zeros(len(idx))
+    for j in range(d1):
         for s in (-1.0, 1.0):
-            p = np.insert(fp, j, s, axis=1)  # (f, N-1)
-            u = centres[:, None, None, :] + tx[None, :, None, None] * p[None, None] * half
-            y, jac, _ = fmap(u.reshape(-1, dim - 1), k, side)
-            g = _gram(jac * half[None, None, :]).reshape(u.shape[:3])
-            r = np.linalg.norm(y.reshape(*u.shape[:3], dim) - xc[:, None, None, :], axis=3)
-            integrand = tx[None, :, None] ** (dim - 2.0) * r ** (2.0 - dim) * g
-            total += np.einsum("mtf,t,f->m", integrand, tw, fw)
+            p = np.insert(fp, j, s, axis=1)  # (f, N-1) on face j = s of the reference cell
+            full = np.zeros((len(idx), len(fw), dim))
+            for a in range(dim):
+                full[k == a] = np.insert(p, a, 0.0, axis=1)[None]
+            u = c[:, None, None, :] + tx[None, :, None, None] * full[:, None] * h[:, None, None]
+            y, ds, _ = geom.surface(u, k[:, None, None])
+            r2 = np.sum((y - xc[:, None, None, :]) ** 2, axis=3)
+            integrand = tx[None, :, None] ** (dim - 2.0) * r2 ** (1.0 - dim / 2) * ds
+            total += np.einsum("mtf,t,f->m", integrand, tw, fw) * vol
     return total / ((dim - 2) * sphere_area(dim))
 
 
-def build_patches(dim: int, counts: np.ndarray, fmap: MapFn) -> dict[str, np.ndarray | float]:
-    """All patch data of a mapped cube-facet grid (see :class:`~vpf_sym.bem.Boundary`)."""
-    gp, gw = _tensor_gauss(dim - 1, _GAUSS_NEAR)
-    fp, fw = _tensor_gauss(dim - 1, _GAUSS_FAR.get(dim, 2))
-    keys = ("x", "n", "jac", "np", "nw", "nn", "h", "s", "fp", "fw", "fn")
-    out: dict[str, list[np.ndarray]] = {k: [] for k in keys}
-    flat = getattr(fmap, "flat", True)
-    congruent = getattr(fmap, "congruent", False)
-    shared = None
+def cells(dim: int, counts: np.ndarray, fmap: SphereMap | BoxMap) -> PatchGeometry:
+    """The cells of all 2N facets (facet k = 0..N-1, side -1 then +1, grid order)."""
+    centre, half, axis = [], [], []
     for k in range(dim):
-        centres, half = facet_cells(dim, counts, k)
-        for side in (-1, 1):
-            x, jac, nrm = fmap(centres, k, side)
-            jac = jac * half[None, None, :]
-            sub = (centres[:, None, :] + gp[None] * half).reshape(-1, dim - 1)
-            xs, js, ns = fmap(sub, k, side)
-            ws = _gram(js * half[None, None, :]).reshape(len(centres), -1) * gw
-            out["nn"].append(ns.reshape(len(centres), -1, dim))
-            out["x"].append(x)
-            out["n"].append(nrm)
-            out["jac"].append(jac)
-            out["np"].append(xs.reshape(len(centres), -1, dim))
-            out["nw"].append(ws)
-            sub = (centres[:, None, :] + fp[None] * half).reshape(-1, dim - 1)
-            xs, js, ns = fmap(sub, k, side)
-            out["fn"].append(ns.reshape(len(centres), -1, dim))
-            out["fp"].append(xs.reshape(len(centres), -1, dim))
-            out["fw"].append(_gram(js * half[None, None, :]).reshape(len(centres), -1) * fw)
-            out["h"].append(2 * np.linalg.norm(jac, axis=1).max(axis=1))
-            if flat:
-                out["s"].append(self_single(jac))
-            elif congruent:
-                if shared is None:
-                    shared = curved_self_single(fmap, k, side, centres, half)
-                out["s"].append(shared)
-            else:
-                out["s"].append(curved_self_single(fmap, k, side, centres, half))
-    near_w = np.concatenate(out["nw"])
-    nodes = np.concatenate(out["x"])
+        cen, hf = facet_cells(dim, counts, k)
+        for side in (-1.0, 1.0):
+            centre.append(np.insert(cen, k, side, axis=1))
+            half.append(np.tile(np.insert(hf, k, 0.0), (len(cen), 1)))
+            axis.append(np.full(len(cen), k))
+    return PatchGeometry(fmap, np.concatenate(centre), np.concatenate(half), np.concatenate(axis))
+
+
+def build_patches(dim: int, counts: np.ndarray, fmap: SphereMap | BoxMap) -> dict:
+    """All patch data of a mapped cube-facet grid (see :class:`~vpf_sym.bem.Boundary`)."""
+    geom = cells(dim, counts, fmap)
+    n = len(geom.axis)
+    idx = np.arange(n)
+    nodes, _, normals = geom.surface(geom.centre, geom.axis)
+    fp, fw, fn = cell_rule(geom, idx, _GAUSS_FAR.get(dim, 2))
+    npts, nw, nn = cell_rule(geom, idx, _GAUSS_NEAR)
+    # size: longest image of a cell's mid-lines (its edge length on near-regular cells)
+    size = np.zeros(n)
+    for a in range(dim):
+        step = np.zeros((n, dim))
+        step[:, a] = geom.half[:, a]
+        size = np.maximum(size, np.linalg.norm(
+            geom.surface(geom.centre + step, geom.axis)[0]
+            - geom.surface(geom.centre - step, geom.axis)[0], axis=1))  # fmt: skip
+    if fmap.congruent:  # every facet is an image of facet 0 under a symmetry of the sphere
+        per = n // (2 * dim)
+        s_self = np.tile(self_single(geom, idx[:per]), 2 * dim)
+    else:
+        s_self = self_single(geom, idx)
     return {
         "nodes": nodes,
-        "normals": np.concatenate(out["n"]),
-        "weights": near_w.sum(axis=1),
-        "quad_points": np.concatenate(out["fp"]),
-        "quad_weights": np.concatenate(out["fw"]),
-        "near_points": np.concatenate(out["np"]),
-        "near_weights": near_w,
-        "quad_normals": np.concatenate(out["fn"]),
-        "near_normals": np.concatenate(out["nn"]),
-        "self_single": np.concatenate(out["s"]),
-        "h": float(np.concatenate(out["h"]).max()),
+        "normals": normals,
+        "weights": nw.sum(axis=1),
+        "quad_points": fp,
+        "quad_weights": fw,
+        "near_points": npts,
+        "near_weights": nw,
+        "quad_normals": np.empty((0, 0, 0)) if fmap.flat else fn,
+        "near_normals": np.empty((0, 0, 0)) if fmap.flat else nn,
+        "self_single": s_self,
+        "h": float(size.max()),
+        "geometry": geom,
     }

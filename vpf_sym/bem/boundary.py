@@ -44,6 +44,8 @@ class Boundary:
         near_normals: unit normals at the refined points ``(n, p, N)`` (curved patches).
         self_single: integral of the fundamental solution over each element seen from its own
             node, shape ``(n,)`` (patches; triangles and panels use closed forms).
+        geometry: the exact cells behind the patches (``_patches.PatchGeometry``: facet map,
+            cell centres and sizes), used to subdivide near-field integrals; None otherwise.
     """
 
     kind: Kind
@@ -63,6 +65,7 @@ class Boundary:
     self_single: np.ndarray = field(default_factory=lambda: np.empty(0))
     quad_normals: np.ndarray = field(default_factory=lambda: np.empty((0, 0, 0)))
     near_normals: np.ndarray = field(default_factory=lambda: np.empty((0, 0, 0)))
+    geometry: object = None
 
     def point_normals(self, near: bool = False) -> np.ndarray:
         """Unit normals at the far (or ``near``) rule points, ``(n, q, N)``: exact on curved

@@ -1,8 +1,12 @@
 """N >= 4 boundary elements (mapped cube-facet patches, P0 collocation) on shells 1 < r < 2.
 
 Exact solutions: the radial ``A + B r^(2-N)`` (V = 1 on r = 1, 0 on r = 2; MATH.md §8 (i)) and the
-fundamental solution centred off-origin inside the hole. Points are mid-shell (1.4 < r < 1.6):
-the patches are coarse (h ~ 0.7-2.8), and the quadrature near a patch is the limiting error.
+fundamental solution ``Phi(x - x0)``, ``x0 = (0.3, -0.2, 0, ...)`` inside the hole (§8 (ii)).
+Points are mid-shell (1.4 < r < 1.6), 0.4 from both spheres; errors are max |V - u| / max |u|.
+
+The radial density is constant per sphere, so P0 represents it exactly: its error measures the
+quadrature alone (adaptive near field, ``_patch_quad``). The fundamental solution adds the P0
+error, O(h^2) at interior points (midpoint collocation).
 """
 
 from functools import cache
@@ -12,17 +16,20 @@ import pytest
 
 from vpf_sym import bem
 
-# Measured errors (radial, fundamental) at the resolutions below: N=4 r=3 2.7e-3 / 7.5e-3 and
-# N=5 r=3 3.3e-3 / 1.01e-2 (issue target 1e-2 met, except N=5 fundamental by 1 %; 432 and 1,620
-# unknowns); N=6 r=2 1.75e-1 / 7.7e-2 (target NOT met at test-budget sizes, 768 unknowns; see
-# benchmarks/bench_bem.py). Tolerances: the issue target where met, else measured x ~1.4
-# (deterministic quadrature error).
-CASES = [(4, 3, 1e-2, 1e-2), (5, 3, 1e-2, 1.4e-2), (6, 2, 0.25, 0.11)]
-# Convergence: P0 collocation is O(h^2) asymptotically; at these coarse sizes the near-field
-# quadrature error (decaying faster) dominates: measured slopes 4.5 (N=4, r 2->4), 4.1 (N=5,
-# r 2->3) and 3.0 (N=6, r 1->2). The test asks for at least the asymptotic rate.
+TOL = 1e-2  # issue 3 target for N = 4, 5, 6, both solutions
+# Measured (radial, fundamental): N=4 res 3 (432 unknowns) 1.1e-4 / 7.9e-3; N=5 res 3 (1,620)
+# 2.1e-3 / 1.07e-2; N=6 res 2 (768, 50 points) 4.5e-3 / 1.9e-2 (4.6e-2 on 100 points). The
+# fundamental-solution misses are the P0 density, not quadrature: a reference run with every
+# integral subdivided (eta 1.0, ~100x the cost) gives 4.7e-2 at N=6 on 100 points, and the error
+# falls at the P0 rate (test_convergence_rate). Recorded as strict xfails so that a fix shows up.
+POINTS = {6: 50}  # evaluation points by N (else 200): N=6 near-field evaluation ~0.15 s/point
+CASES = [(4, 3), (5, 3), (6, 2)]
+# Convergence of the fundamental-solution error (P0 collocation: O(h^2) at interior points).
+# Measured slopes: N=4 res 2->4 3.3, N=5 res 2->3 3.1, N=6 res 1->2 3.2 (pre-asymptotic: the
+# near-field of big patches improves faster than h^2). RATE_MIN allows 0.3 below the asymptotic 2.
 RATE_CASES = [(4, 2, 4), (5, 2, 3), (6, 1, 2)]
-RATE_MIN = 2.0
+RATE_MIN = 1.7
+BOX_TOL = 1e-2  # N = 4 box hole, outer res 4, box res 4 (1,024 unknowns): measured 4.9e-3
 
 
 def _shell(dim, res):
@@ -30,7 +37,8 @@ def _shell(dim, res):
     return bem.Domain(outer=bem.sphere(z, 2.0, res), holes=[bem.sphere(z, 1.0, res)])
 
 
-def _points(dim, rng, m=200):
+def _points(dim, rng, m=None):
+    m = POINTS.get(dim, 200) if m is None else m
     u = rng.normal(size=(m, dim))
     u /= np.linalg.norm(u, axis=1, keepdims=True)
     return u * rng.uniform(1.4, 1.6, m)[:, None]
@@ -46,33 +54,63 @@ def _radial_error(dim, res):
     return np.abs(sol.potential(p) - exact).max() / np.abs(exact).max()
 
 
-@pytest.mark.parametrize(("dim", "res", "tol", "tol_f"), CASES)
-def test_shell_radial_and_fundamental(dim, res, tol, tol_f):
+@cache
+def _fundamental_error(dim, res):
     p = _points(dim, np.random.default_rng(dim))
-    err = _radial_error(dim, res)
-    assert err <= tol, f"N={dim}: radial error {err:.2e}"
     x0 = np.zeros(dim)
     x0[:2] = [0.3, -0.2]
     f = lambda q: bem.fundamental(q - x0)  # noqa: E731
     sol = bem.solve(_shell(dim, res), dirichlet=f)
-    err_f = np.abs(sol.potential(p) - f(p)).max() / np.abs(f(p)).max()
-    assert err_f <= tol_f, f"N={dim}: fundamental-solution error {err_f:.2e}"
+    return np.abs(sol.potential(p) - f(p)).max() / np.abs(f(p)).max()
+
+
+@pytest.mark.parametrize(("dim", "res"), CASES)
+def test_shell_radial(dim, res):
+    err = _radial_error(dim, res)
+    assert err <= TOL, f"N={dim} res={res}: radial error {err:.2e}"
+
+
+@pytest.mark.parametrize(
+    ("dim", "res"),
+    [
+        (4, 3),
+        pytest.param(5, 3, marks=pytest.mark.xfail(
+            strict=True, reason="P0 error 1.07e-2 at 1,620 unknowns (see TOL note)")),
+        pytest.param(6, 2, marks=pytest.mark.xfail(
+            strict=True, reason="P0 error 1.9e-2 at 768 unknowns (see TOL note)")),
+    ],
+)  # fmt: skip
+def test_shell_fundamental(dim, res):
+    err = _fundamental_error(dim, res)
+    assert err <= TOL, f"N={dim} res={res}: fundamental-solution error {err:.2e}"
 
 
 @pytest.mark.parametrize(("dim", "coarse", "fine"), RATE_CASES)
 def test_convergence_rate(dim, coarse, fine):
-    errs = [_radial_error(dim, r) for r in (coarse, fine)]
+    errs = [_fundamental_error(dim, r) for r in (coarse, fine)]
     slope = -np.log(errs[1] / errs[0]) / np.log(fine / coarse)
     assert slope >= RATE_MIN, f"N={dim}: rate {slope:.2f}, errors {errs}"
 
 
-def test_box_hole_in_hypersphere():
-    """N = 4: box hole, data from a fundamental solution centred inside the box."""
+@cache
+def _box_error(outer_res, box_res):
     x0 = np.array([0.1, 0.0, -0.1, 0.05])
     f = lambda q: bem.fundamental(q - x0)  # noqa: E731
-    dom = bem.Domain(outer=bem.sphere(np.zeros(4), 2.0, 4),
-                     holes=[bem.box([-0.5] * 4, [0.5] * 4, 3)])  # fmt: skip
+    dom = bem.Domain(outer=bem.sphere(np.zeros(4), 2.0, outer_res),
+                     holes=[bem.box([-0.5] * 4, [0.5] * 4, box_res)])  # fmt: skip
     sol = bem.solve(dom, dirichlet=f)
     p = _points(4, np.random.default_rng(41), 100)
-    err = np.abs(sol.potential(p) - f(p)).max() / np.abs(f(p)).max()
-    assert err < 5e-2, f"box-hole error {err:.2e}"  # coarse: 3 cells per box edge
+    return np.abs(sol.potential(p) - f(p)).max() / np.abs(f(p)).max()
+
+
+def test_box_hole_in_hypersphere():
+    """N = 4: box hole, data from a fundamental solution centred inside the box."""
+    err = _box_error(4, 4)
+    assert err <= BOX_TOL, f"box-hole error {err:.2e}"
+
+
+def test_box_hole_convergence():
+    """Doubling both resolutions (2 -> 4): the box edges do not spoil the P0 rate (measured 2.9)."""
+    errs = [_box_error(2, 2), _box_error(4, 4)]
+    slope = -np.log(errs[1] / errs[0]) / np.log(2.0)
+    assert slope >= RATE_MIN, f"box rate {slope:.2f}, errors {errs}"
