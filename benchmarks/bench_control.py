@@ -1,10 +1,25 @@
-"""Time per evaluation of the control ``u(q, dq)`` (one obstacle).
+"""Time per evaluation of the control ``u(q, dq)`` (one obstacle), and the harmonic 3-D fields.
 
-Cases: the paper's polar arm with the slab (2-D task-space BEM field, mode vpf), and ur5 with a
-ball in its 6-D joint space (exact radial field, mode vpf, projected-goal LAC). Points inside the
-band (the expensive branch) and outside it. Prints a Markdown table.
+Control cases: the paper's polar arm with the slab (2-D task-space BEM field, mode vpf), ur5 with
+a ball in its 6-D joint space (exact radial field, mode vpf, projected-goal LAC), ur5 with a box
+for its tool position (3-D task space, harmonic BEM field, mode spf with explicit gains) and with
+a box in its 6-D joint space (the distance-based N >= 4 fallback, ``fields = "distance"``).
+Points inside the band (the expensive branch) and outside it.
 
-Run: ``python benchmarks/bench_control.py`` (``--quick`` for a smoke run).
+Field cases: build time (two BEM solves plus the tables) and time per single-point
+``sample`` of the harmonic 3-D box and ellipsoid fields (``vpf_sym.control._spatial``).
+Accuracy of the shipped resolution (box 0.3 x 0.4 x 0.2, band 0.1, rho = 0.01; ellipsoid
+semi-axes 0.15, 0.1, 0.08, band 0.1) against a direct BEM solve on a 2x finer mesh without the
+vertex offset of ``_band_chart.level_mesh`` (box 13,696 unknowns, ellipsoid 7,776), 400 random
+band points with 0.05 <= q_n/delta <= 0.95: box |Q_n| max 6.7e-2, median 5.0e-3, |V1n| max
+2.0e-2, median 1.7e-3; ellipsoid |Q_n| max 4.1e-2, median 2.9e-3, |V1n| max 1.5e-2 (with
+``_spatial.CELLS = 9``, 2.2x the build time: 5.2e-3, 4.0e-4, 2.6e-3) (the
+previous ray-chart table with rho = 0.5 delta: ~0.2 at the box's rounded edges, ~3e-2 for the
+ellipsoid, against its own solve). The distance-based ``Q_n = e_n`` differs from the harmonic
+one by up to 0.45 (median 0.10) for that box, 0.08 (median 0.03) for the ellipsoid.
+
+Prints Markdown tables. Run: ``python benchmarks/bench_control.py`` (``--quick``: a smoke run
+at a coarse BEM resolution).
 """
 
 from __future__ import annotations
@@ -51,6 +66,71 @@ def _cases(quick: bool = False):
     yield (f"ur5, joint 6-D, ball ({sc6.steering.mode})", build_controller(sc6, ur5), inside6,
            sc6.start)
 
+    # 3-D task space: a box in front of the tool, harmonic BEM fields (the default)
+    qt = np.array([0.0, -1.2, 1.2, -1.5, -1.5, 0.0])
+    tool = ur5.fk(qt)
+    box = Obstacle(shape="box", lower=tuple(tool + [0.08, -0.1, -0.1]),
+                   upper=tuple(tool + [0.2, 0.1, 0.1]), band=0.06, name="box")
+    sc3 = Scenario(robot="ur5", start=tuple(qt), target=tuple(qt), space="task",
+                   obstacles=(box,), steering=Steering(mode="spf", gains=QUICK_GAINS))
+    q_in = _ik_point(ur5, qt, tool + [0.05, 0.0, 0.0])
+    yield ("ur5, task 3-D, box (harmonic BEM, spf)", build_controller(sc3, ur5), q_in, qt)
+
+    box6 = Obstacle(shape="box", lower=tuple(mid - 0.3), upper=tuple(mid + 0.3), band=0.3,
+                    name="box6")
+    sc6b = Scenario(robot="ur5", start=tuple(q0), target=tuple(qd), space="joint",
+                    obstacles=(box6,),
+                    steering=Steering(mode="spf", gains=QUICK_GAINS, fields="distance"))
+    yield ("ur5, joint 6-D, box (distance, spf)", build_controller(sc6b, ur5),
+           mid - (0.3 * np.sqrt(6) + 0.1) * np.ones(6) / np.sqrt(6), sc6b.start)
+
+
+def _ik_point(robot, q0, x):
+    """Joints that put the tool at ``x`` (3,), near ``q0`` (Gauss-Newton)."""
+    q = np.array(q0, dtype=float)
+    for _ in range(50):
+        r = x - robot.fk(q)
+        q = q + np.linalg.lstsq(robot.jacobian(q), r, rcond=None)[0]
+    return q
+
+
+def _field_rows(quick: bool):
+    """(name, build seconds, unknowns, sample [us]) of the harmonic 3-D fields."""
+    from vpf_sym.control import _spatial
+    from vpf_sym.control.obstacles import Box, Ellipsoid
+
+    n = 20 if quick else 2000
+    for name, reg, rho in (
+        ("box 0.3 x 0.4 x 0.2", Box((0.3, -0.2, 0.1), (0.6, 0.2, 0.3)), 0.01),
+        ("ellipsoid 0.15, 0.1, 0.08", Ellipsoid((0.4, 0.0, 0.3), (0.15, 0.1, 0.08)), 0.0),
+    ):
+        t = time.perf_counter()
+        f = _spatial.build_spatial_field(reg, 0.1, 0.04, rho)
+        build = time.perf_counter() - t
+        x = f.chart.points(0, np.array([[0.05, 0.12]]), 0.04)
+        best = np.inf
+        for _ in range(5):
+            t = time.perf_counter()
+            for _ in range(n):
+                f.sample(x)
+            best = min(best, (time.perf_counter() - t) / n * 1e6)
+        yield name, build, sum(f.diagnostics["unknowns"]), f.F1[0].size * 6, best
+
+
+QUICK_BEM = {"MESH_H": 1.5, "MESH_ARC": 2, "CELLS": 6, "NA": 10}  # coarse 3-D BEM fields
+
+
+def _tables(quick: bool, n: int) -> None:
+    print("| case | in band [us] | outside band [us] |")
+    print("|---|---|---|")
+    for name, ctrl, q_in, q_out in _cases(quick):
+        print(f"| {name} | {_time(ctrl, q_in, n):.1f} | {_time(ctrl, q_out, n):.1f} |")
+    print("\n| harmonic 3-D field (band 0.1) | build [s] | BEM unknowns (2 solves) | table "
+          "entries (V1n) | sample, 1 point [us] |")
+    print("|---|---|---|---|---|")
+    for name, build, unknowns, entries, us in _field_rows(quick):
+        print(f"| {name} | {build:.1f} | {unknowns} | {entries} | {us:.0f} |")
+
 
 def _time(ctrl, q, n, repeats=5):
     """Best of ``repeats`` batches of ``n`` calls [us per call] (robust to a loaded machine)."""
@@ -73,10 +153,22 @@ def main(argv=None) -> int:
     n = 20 if args.quick else 2000
     print(f"machine: {platform.machine()} {platform.processor() or ''} "
           f"python {platform.python_version()}\n")
-    print("| case | in band [us] | outside band [us] |")
-    print("|---|---|---|")
-    for name, ctrl, q_in, q_out in _cases(args.quick):
-        print(f"| {name} | {_time(ctrl, q_in, n):.1f} | {_time(ctrl, q_out, n):.1f} |")
+    from vpf_sym.control import _spatial
+    from vpf_sym.control.bands import FIELD_CACHE
+
+    saved = {k: getattr(_spatial, k) for k in QUICK_BEM}
+    before = set(FIELD_CACHE)
+    if args.quick:
+        for k, v in QUICK_BEM.items():
+            setattr(_spatial, k, v)
+    try:
+        _tables(args.quick, n)
+    finally:
+        for k, v in saved.items():
+            setattr(_spatial, k, v)
+        if args.quick:  # fields built at the coarse resolution must not be reused later
+            for key in set(FIELD_CACHE) - before:
+                del FIELD_CACHE[key]
     return 0
 
 

@@ -10,6 +10,8 @@ the error is that small) so the root always exists in the open interval.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 _MAX_ITER = 200
@@ -45,3 +47,41 @@ def ellipsoid_nearest(y: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndar
             break
     p = a2[None] * y / (a2[None] + t[:, None])
     return p, inside
+
+
+def ellipsoid_nearest1(y: list[float], a: list[float]) -> tuple[float, list[float]]:
+    """Scalar signed distance ``q_n`` and ``e_n`` of the point ``c + y`` to the ellipsoid with
+    semi-axes ``a`` (the safeguarded Newton iteration of
+    :func:`~vpf_sym.control._ellipsoid.ellipsoid_nearest` on ``sum (a y/(a^2 + t))^2 = 1``)."""
+    n = len(y)
+    a2 = [v * v for v in a]
+    k = min(range(n), key=lambda t: a[t])
+    y = list(y)
+    if abs(y[k]) < 1e-12 * a[k]:
+        y[k] = (-1e-12 if y[k] < 0 else 1e-12) * a[k]
+    inside = sum((y[t] / a[t]) ** 2 for t in range(n)) < 1.0
+    lo = -a2[k] + a[k] * abs(y[k]) if inside else 0.0
+    hi = 0.0 if inside else max(a) * math.sqrt(sum(v * v for v in y))
+    tt = lo
+    for _ in range(200):
+        r = [a[t] * y[t] / (a2[t] + tt) for t in range(n)]
+        f = sum(v * v for v in r) - 1.0
+        fp = -2.0 * sum(r[t] ** 2 / (a2[t] + tt) for t in range(n))
+        if f > 0:
+            lo = tt
+        else:
+            hi = tt
+        tn = tt - f / fp if fp != 0 else math.nan
+        if not (lo <= tn <= hi) or not math.isfinite(tn):
+            tn = 0.5 * (lo + hi)
+        done = abs(tn - tt) <= 1e-15 * (abs(tt) + min(a2))
+        tt = tn
+        if done:
+            break
+    p = [a2[t] * y[t] / (a2[t] + tt) for t in range(n)]
+    d = [y[t] - p[t] for t in range(n)]
+    dist = math.sqrt(sum(v * v for v in d))
+    gf = [p[t] / a2[t] for t in range(n)]
+    ng = math.sqrt(sum(v * v for v in gf))
+    e = [v / dist for v in d] if dist > 1e-14 and not inside else [v / ng for v in gf]
+    return (-dist if inside else dist), e

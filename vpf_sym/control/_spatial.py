@@ -1,188 +1,196 @@
 """3-D band fields of boxes and ellipsoids from boundary elements, tabulated (private).
 
-Geometry: ``Gamma`` = the obstacle inflated by ``rho`` (``q_n = 0``: a rounded box, or the
-ellipsoid itself), ``Gamma_delta_d``, ``Gamma_delta`` = its parallel surfaces. Every surface is
-the level ``q_n = q`` of the exact signed distance, meshed on a cube-sphere chart: a point
-``x`` has chart coordinates ``(f, a, b)`` from ``z = (x - c) / s`` (``s`` = half-extents of
-``Gamma_delta/2``), face ``f`` = the axis and sign of the largest ``|z_i|``, ``(a, b)`` = the
-other two ``z_j / |z_i|`` in ``[-1, 1]``; the chart is constant along rays from the centre
-``c``, so ``X(f, a, b, q)`` = the point of that ray at level ``q`` (bisection: ``q_n`` grows
-along rays from the centre of a convex body).
+Geometry: ``Gamma`` = the obstacle inflated by ``rho`` (``q_n = 0``: a rounded box with
+``rho = ROUNDING * delta``, the same surface as the distance-based field and the certifier, or
+the ellipsoid itself), ``Gamma_delta_d`` and ``Gamma_delta`` = its parallel surfaces. Every
+surface is a level ``q_n = q`` of the exact signed distance, meshed on a chart of
+:mod:`~vpf_sym.control._band_chart` (boxes: exact normal coordinates whose pieces follow the
+faces, rounded edges and corners, so the mesh is graded toward the edges by construction;
+ellipsoids: rays from the centre).
 
-``V1n`` (``C`` on Gamma, 0 on Gamma_delta) and ``V2n`` (1 on Gamma_delta_d, 0 on Gamma_delta)
-are solved by :mod:`vpf_sym.bem` on flat P0 triangle meshes (``bem.trimesh``) of these levels
-and tabulated at ``X(f, a_i, b_j, q_k)``; the fields are ``F(f, a(x), b(x), q_n(x))`` with
-tensor 4-point Lagrange interpolation per face (stencils inside the face; the shared edge
-nodes make it continuous across faces). Dirichlet data sit on the grid levels ``q = 0``,
-``delta``, so the boundary values are exact and, ``F`` being constant along them,
-``grad V1n = F_q e_n`` there: ``Q_n = e_n`` on Gamma and Gamma_delta (Hopf) to rounding.
-Inside, ``grad V1n = F_q e_n + F_a grad a + F_b grad b`` (chart gradients analytic).
+``V1n`` (``C`` on Gamma, 0 on Gamma_delta, MATH.md (24)) and ``V2n`` (1 on Gamma_delta_d, 0 on
+Gamma_delta, (25)) are solved by :mod:`vpf_sym.bem` on flat P0 triangle meshes (``bem.trimesh``)
+and tabulated at the chart nodes ``X(f, u_a, u_b, q_k)``. The table is filled from one octant:
+the obstacle is axis-aligned, the Dirichlet data are constants, so the exact fields are even
+under the reflections about the centre, and the chart's node set is closed under them (8x
+fewer representation-formula evaluations). The fields are ``F(f, u(x), s(q_n(x)))`` with
+tensor 4-point Lagrange interpolation per face (stencils inside one chart piece; shared edge
+nodes make it continuous across faces). The level coordinate is graded,
+``s = ln(1 + q/kappa) / ln(1 + delta/kappa)`` with ``kappa`` = the smallest curvature radius of
+Gamma (``rho`` for boxes) plus ``GRADING * delta``: across a rounded edge or corner the field
+falls like ``ln r`` or ``1/r``, so levels crowd toward Gamma, but not so close that the P0
+solution's near-boundary error decides the slope (uniform ``s = q/delta`` for ``kappa = inf``).
+The meshes straddle the curved levels (vertex offset of
+:func:`~vpf_sym.control._band_chart.level_mesh`), which cuts the BEM's geometric error 3-10x.
+Dirichlet data sit on the grid levels ``q = 0``, ``delta``, so the boundary values are exact
+and, ``F`` being constant along them, ``grad V1n = F_q e_n`` there: ``Q_n = e_n`` on Gamma and
+Gamma_delta (Hopf) to rounding. Inside, ``grad V1n = F_q e_n + F_a grad u_a + F_b grad u_b``
+(chart gradients analytic). The build refuses a table whose ``V1n`` does not decrease off Gamma
+and onto Gamma_delta at every node (a mesh too coarse for the band would flip ``Q_n`` there).
+One point, the control loop's case, takes a scalar path (same formulas, fewer NumPy calls).
 
-N >= 4 boxes/ellipsoids keep the distance-based :class:`~vpf_sym.control.fields.OffsetBandField`
-(an N-D surface mesh is not built: a 4-D boundary of comparable resolution would need ~1e5
-patches and a dense solve the machine cannot do).
+N >= 4 boxes and ellipsoids have no such field (:mod:`~vpf_sym.control.bands` falls back to the
+distance-based one): the public BEM API has no N-D patches for the rounded box and for the
+parallel surfaces of an ellipsoid, which Gamma and Gamma_delta are, and a chart table of this
+kind would need ~10^(N-1) nodes per face and level.
 """
 
 from __future__ import annotations
 
+import math
+import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from vpf_sym import bem
-from vpf_sym.control._grid import _weights
+from vpf_sym.control._band_chart import (
+    Axis,
+    BoxChart,
+    RayChart,
+    level_mesh,
+    stencil1,
+    stencils,
+)
+from vpf_sym.control._grid import _weights, _weights1
 from vpf_sym.control.fields import C_V1N, BandField, FieldSample, NdLac, _kernel_chi, projected_goal
-from vpf_sym.control.obstacles import Region
+from vpf_sym.control.obstacles import Box, Ellipsoid, Region
+from vpf_sym.exceptions import BemError
 
-CELLS = 8  # mesh cells per cube face edge (12 CELLS^2 triangles per surface)
-NA = 13  # table nodes per face edge
-NQ = 9  # table levels across the band (V1n); V2n: NQ2 levels over [delta_d, delta]
+MESH_H = 0.75  # BEM mesh: flat-piece cell size / delta (boxes)
+MESH_ARC = 2  # BEM mesh: cells per rounded-edge piece (boxes)
+TABLE_H = 0.35  # table: flat-piece node spacing / delta (boxes)
+TABLE_ARC = 3  # table: cells per rounded-edge piece (boxes; >= 3 for a cubic stencil)
+CELLS = 6  # ellipsoid BEM mesh: cells per cube-face edge (12 CELLS^2 triangles per surface)
+NA = 13  # ellipsoid table: nodes per cube-face edge (3 pieces: NA - 1 divisible by 3)
+NQ = 11  # table levels across the band (V1n); V2n: NQ2 levels over [delta_d, delta]
 NQ2 = 7
-SOLVES = [0]  # BEM solves done here (cache tests)
-
-_FACES = [(0, 1, 2), (1, 2, 0), (2, 0, 1)]  # (normal axis i, chart axes j, k)
+GRADING = 0.25  # kappa = (smallest curvature radius of Gamma) + GRADING * delta (inf: uniform)
 
 
-def _chart(x: np.ndarray, c: np.ndarray, s: np.ndarray):
-    """Face index (m,) in 0..5, chart coordinates ``a, b`` (m,), and their gradients (m, 3)."""
-    z = (x - c) / s
-    i = np.argmax(np.abs(z), axis=1)
-    sg = np.sign(z[np.arange(len(z)), i])
-    j, k = (i + 1) % 3, (i + 2) % 3
-    r = np.arange(len(z))
-    zi, zj, zk = z[r, i], z[r, j], z[r, k]
-    zi = np.where(np.abs(zi) > 1e-300, zi, 1.0)  # the centre itself (deep inside A): any face
-    sg = np.where(sg == 0, 1.0, sg)
-    a, b = zj / zi * sg, zk / zi * sg  # = z_j / |z_i|
-    face = 2 * i + (sg < 0)
-    # grad a = (e_j / |z_i| - z_j sg e_i / z_i^2) / s (chain rule through z)
-    ga, gb = np.zeros_like(x), np.zeros_like(x)
-    azi = np.abs(zi)
-    ga[r, j] = 1.0 / azi
-    ga[r, i] = -zj * sg / zi**2
-    gb[r, k] = 1.0 / azi
-    gb[r, i] = -zk * sg / zi**2
-    return face, a, b, ga / s, gb / s
+def _qmap(q, q0: float, q1: float, kappa: float):
+    """Graded level coordinate ``s`` in [0, 1] of ``q`` in [q0, q1] and ``ds/dq``."""
+    q = np.clip(q, q0, q1)
+    if not np.isfinite(kappa):
+        return (q - q0) / (q1 - q0), np.full(np.shape(q), 1.0 / (q1 - q0))
+    lam = np.log1p((q1 - q0) / kappa)
+    return np.log1p((q - q0) / kappa) / lam, 1.0 / ((kappa + q - q0) * lam)
 
 
-def _cube_points(face: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Points ``z`` on the unit cube for chart coordinates of one face (m, 3)."""
-    i, j, k = _FACES[face // 2]
-    sg = -1.0 if face % 2 else 1.0
-    z = np.zeros((len(a), 3))
-    z[:, i], z[:, j], z[:, k] = sg, a, b
-    return z
+def _qlevels(n: int, q0: float, q1: float, kappa: float) -> np.ndarray:
+    """Levels ``q`` (n,) at uniform ``s`` (inverse of :func:`_qmap`)."""
+    s = np.linspace(0.0, 1.0, n)
+    if not np.isfinite(kappa):
+        return q0 + s * (q1 - q0)
+    return q0 + kappa * np.expm1(s * np.log1p((q1 - q0) / kappa))
 
 
-def _level_points(region: Region, rho: float, c, s, z: np.ndarray, q: float) -> np.ndarray:
-    """Points ``c + t s z`` with ``q_n = q`` (bisection in ``t``; 60 halvings)."""
-    d = s * z
-    lo = np.zeros(len(z))
-    hi = np.full(len(z), 1.0)
-    while True:  # grow until every ray is beyond the level
-        out = region.signed_distance(c + hi[:, None] * d) - rho
-        if np.all(out > q):
-            break
-        hi = np.where(out > q, hi, 2.0 * hi)
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        above = region.signed_distance(c + mid[:, None] * d) - rho > q
-        hi, lo = np.where(above, mid, hi), np.where(above, lo, mid)
-    return c + (0.5 * (lo + hi))[:, None] * d
-
-
-def _mesh(region, rho, c, s, q: float, cells: int):
-    """Closed triangle mesh (vertices, faces) of the level ``q_n = q`` on the chart."""
-    keys: dict = {}
-    verts: list = []
-    tris: list = []
-    t = np.linspace(-1.0, 1.0, cells + 1)
-    for f in range(6):
-        A, B = np.meshgrid(t, t, indexing="ij")
-        z = _cube_points(f, A.ravel(), B.ravel())
-        flat = np.empty(len(z), dtype=int)
-        for n, p in enumerate(z):
-            key = tuple(np.round(p * cells).astype(int))
-            if key not in keys:
-                keys[key] = len(verts)
-                verts.append(p)
-            flat[n] = keys[key]
-        idx = flat.reshape(cells + 1, cells + 1)
-        for u in range(cells):
-            for w in range(cells):
-                v00, v10, v01, v11 = idx[u, w], idx[u + 1, w], idx[u, w + 1], idx[u + 1, w + 1]
-                tris += [(v00, v10, v11), (v00, v11, v01)]
-    Z = np.array(verts)
-    V = _level_points(region, rho, c, s, Z, q)
-    F = np.array(tris)
-    # orient counter-clockwise seen from outside (the centre is inside a convex level)
-    nrm = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
-    flip = np.sum(nrm * (V[F].mean(axis=1) - c), axis=1) < 0
-    F[flip] = F[flip][:, [0, 2, 1]]
-    return V, F
-
-
-def _solve(region, rho, c, s, q_in: float, q_out: float, v_in: float):
-    SOLVES[0] += 1
-    hole = bem.trimesh(*_mesh(region, rho, c, s, q_in, CELLS))
-    outer = bem.trimesh(*_mesh(region, rho, c, s, q_out, CELLS))
+def _solve(chart, axes: list[Axis], q_in: float, q_out: float, v_in: float):
+    hole = bem.trimesh(*level_mesh(chart, axes, q_in))
+    outer = bem.trimesh(*level_mesh(chart, axes, q_out))
     return bem.solve(bem.Domain(outer=outer, holes=[hole]),
                      dirichlet={"outer": 0.0, "holes": v_in})
 
 
-def _table(sol, region, rho, c, s, q_levels, v_first: float) -> np.ndarray:
-    """``F`` (6, NA, NA, len(q_levels)): the BEM solution at ``X(f, a_i, b_j, q_k)``; the end
-    levels get the Dirichlet values exactly."""
-    t = np.linspace(-1.0, 1.0, NA)
-    A, B = np.meshgrid(t, t, indexing="ij")
-    nq = len(q_levels)
-    out = np.empty((6, NA, NA, nq))
+def _table(sol, chart, axes: list[Axis], levels: np.ndarray, v_first: float) -> np.ndarray:
+    """``F`` (6, n, n, len(levels)): the BEM solution at ``X(f, u_a, u_b, q_k)`` (zero padded
+    where a face has fewer nodes); the end levels get the Dirichlet values exactly."""
+    n = max(a.size for a in axes)
+    nq = len(levels)
+    out = np.zeros((6, n, n, nq))
     out[..., 0], out[..., -1] = v_first, 0.0
-    pts = []
+    pts, where = [], []
     for f in range(6):
-        z = _cube_points(f, A.ravel(), B.ravel())
-        for q in q_levels[1:-1]:
-            pts.append(_level_points(region, rho, c, s, z, float(q)))
+        i = f // 2
+        ua, ub = axes[(i + 1) % 3].nodes, axes[(i + 2) % 3].nodes
+        A, B = np.meshgrid(ua, ub, indexing="ij")
+        u = np.stack([A.ravel(), B.ravel()], axis=1)
+        for kq in range(1, nq - 1):
+            pts.append(chart.points(f, u, float(levels[kq])))
+            where.append((f, len(ua), len(ub), kq))
+    x = np.concatenate(pts)
+    c = chart.center
+    mirror = c + np.abs(x - c)  # the fields are even about the centre: one octant suffices
+    scale = float(np.max(np.abs(mirror - c))) + 1e-300
+    keys = np.round((mirror - c) / scale * 1e9).astype(np.int64)
+    uniq, first, inv = np.unique(keys, axis=0, return_index=True, return_inverse=True)
     # table nodes are strictly inside the band: the unchecked representation formula is exact
-    vals = sol.represent(np.concatenate(pts), gradient=False)[0]
-    out[..., 1:-1] = vals.reshape(6, nq - 2, NA, NA).transpose(0, 2, 3, 1)
+    vals = sol.represent(mirror[first], gradient=False)[0][inv.ravel()]
+    pos = 0
+    for f, na, nb, kq in where:
+        out[f, :na, :nb, kq] = vals[pos : pos + na * nb].reshape(na, nb)
+        pos += na * nb
     return out
 
 
-def _interp(F: np.ndarray, face, a, b, q, q0: float, hq: float):
-    """Value and derivatives ``d/da, d/db, d/dq`` (m,) of the per-face tensor interpolant."""
-    na, nq = F.shape[1], F.shape[3]
-    h = 2.0 / (na - 1)
-
-    def stencil(u, n):
-        j0 = np.clip(np.floor(u).astype(int) - 1, 0, n - 4)
-        w, dw = _weights(u - j0 - 1)
-        return j0[:, None] + np.arange(4)[None], w, dw
-
-    ia, wa, dwa = stencil((np.clip(a, -1, 1) + 1) / h, na)
-    ib, wb, dwb = stencil((np.clip(b, -1, 1) + 1) / h, na)
-    iq, wq, dwq = stencil((np.clip(q, q0, q0 + (nq - 1) * hq) - q0) / hq, nq)
+def _interp(F: np.ndarray, axes: list[Axis], face, u, s):
+    """Value and derivatives ``d/du_a, d/du_b, d/ds`` (m,) of the per-face interpolant."""
+    i = face // 2
+    ia, wa, dwa = stencils(axes, (i + 1) % 3, u[:, 0])
+    ib, wb, dwb = stencils(axes, (i + 2) % 3, u[:, 1])
+    nq = F.shape[3]
+    us = s * (nq - 1)
+    iq0 = np.clip(np.floor(us).astype(int) - 1, 0, nq - 4)
+    wq, dwq = _weights(us - iq0 - 1)
+    iq = iq0[:, None] + np.arange(4)[None]
     blk = F[face[:, None, None, None], ia[:, :, None, None], ib[:, None, :, None],
             iq[:, None, None, :]]  # (m, 4, 4, 4)
-    val = np.einsum("mabc,ma,mb,mc->m", blk, wa, wb, wq)
-    da = np.einsum("mabc,ma,mb,mc->m", blk, dwa, wb, wq) / h
-    db = np.einsum("mabc,ma,mb,mc->m", blk, wa, dwb, wq) / h
-    dq = np.einsum("mabc,ma,mb,mc->m", blk, wa, wb, dwq) / hq
-    return val, da, db, dq
+    bq = np.einsum("mabc,mc->mab", blk, wq)
+    val = np.einsum("mab,ma,mb->m", bq, wa, wb)
+    da = np.einsum("mab,ma,mb->m", bq, dwa, wb)
+    db = np.einsum("mab,ma,mb->m", bq, wa, dwb)
+    ds = np.einsum("mabc,ma,mb,mc->m", blk, wa, wb, dwq) * (nq - 1)
+    return val, da, db, ds
+
+
+def _qmap1(q: float, q0: float, q1: float, kappa: float) -> tuple[float, float]:
+    """Scalar :func:`_qmap`."""
+    q = min(max(q, q0), q1)
+    if not math.isfinite(kappa):
+        return (q - q0) / (q1 - q0), 1.0 / (q1 - q0)
+    lam = math.log1p((q1 - q0) / kappa)
+    return math.log1p((q - q0) / kappa) / lam, 1.0 / ((kappa + q - q0) * lam)
+
+
+def _interp1(F: np.ndarray, face: int, sa, sb, s: float, deriv: bool = True):
+    """Single-point :func:`_interp` from the stencils ``sa, sb`` of :func:`stencil1`."""
+    nq = F.shape[3]
+    us = s * (nq - 1)
+    iq = min(max(math.floor(us) - 1, 0), nq - 4)
+    wq, dwq = _weights1(us - iq - 1)
+    (ia, wa, dwa), (ib, wb, dwb) = sa, sb
+    blk = F[face, ia : ia + 4, ib : ib + 4, iq : iq + 4]  # (4, 4, 4)
+    bq = blk @ np.array(wq)
+    wa_, wb_ = np.array(wa), np.array(wb)
+    val = float(wa_ @ bq @ wb_)
+    if not deriv:
+        return val, 0.0, 0.0, 0.0
+    da = float(np.array(dwa) @ bq @ wb_)
+    db = float(wa_ @ bq @ np.array(dwb))
+    ds = float(wa_ @ (blk @ np.array(dwq)) @ wb_) * (nq - 1)
+    return val, da, db, ds
 
 
 @dataclass(frozen=True)
 class SpatialBandField(BandField):
-    """BEM band field of a 3-D box or ellipsoid; see the module docstring."""
+    """Harmonic BEM band field of a 3-D box or ellipsoid; see the module docstring.
+
+    Attributes (beyond :class:`BandField`): ``chart`` and ``axes`` (table nodes per spatial
+    axis), ``F1`` (6, n, n, NQ) ``V1n`` on ``[0, delta]``, ``F2`` (6, n, n, NQ2) ``V2n`` on
+    ``[delta_d, delta]``, ``kappa1``/``kappa2`` the grading lengths of the level coordinate,
+    ``sol_v1n`` the BEM solution of ``V1n`` (for checks).
+    """
 
     region: Region
     delta: float
     delta_d: float
     rho: float
-    center: np.ndarray
-    scale: np.ndarray
-    F1: np.ndarray  # (6, NA, NA, NQ) V1n on q in [0, delta]
-    F2: np.ndarray  # (6, NA, NA, NQ2) V2n on q in [delta_d, delta]
+    chart: BoxChart | RayChart
+    axes: list
+    F1: np.ndarray
+    F2: np.ndarray
+    kappa1: float
+    kappa2: float
     sol_v1n: bem.Solution
     lac: NdLac | None = None
     diagnostics: dict = field(default_factory=dict)
@@ -192,67 +200,168 @@ class SpatialBandField(BandField):
     def dim(self) -> int:  # type: ignore[override]
         return 3
 
+    def __repr__(self) -> str:
+        return (f"SpatialBandField({type(self.region).__name__} '{self.region.name}', "
+                f"harmonic BEM, delta={self.delta:g}, rho={self.rho:g})")
+
     def with_lac(self, lac: NdLac) -> SpatialBandField:
         return replace(self, lac=lac)
 
     def _eval(self, x):
         d, _, e = self.region.closest(x)
         q = d - self.rho
-        face, a, b, ga, gb = _chart(x, self.center, self.scale)
-        qc = np.clip(q, 0.0, self.delta)
-        v1, da, db, dq = _interp(self.F1, face, a, b, qc, 0.0, self.delta / (NQ - 1))
-        grad = dq[:, None] * e + da[:, None] * ga + db[:, None] * gb
-        return q, e, face, a, b, v1, grad
+        face, u, gu = self.chart.coords(x, q)
+        s, ds_dq = _qmap(q, 0.0, self.delta, self.kappa1)
+        v1, da, db, ds = _interp(self.F1, self.axes, face, u, s)
+        grad = (ds * ds_dq)[:, None] * e + da[:, None] * gu[:, 0] + db[:, None] * gu[:, 1]
+        return q, e, face, u, v1, grad
 
     def V1n(self, x) -> np.ndarray:
-        return self._eval(self._pts(x))[5]
+        return self._eval(self._pts(x))[4]
 
     def grad_V1n(self, x) -> np.ndarray:
-        return self._eval(self._pts(x))[6]
+        return self._eval(self._pts(x))[5]
+
+    def outside(self, x: np.ndarray) -> bool:
+        """Cheap test for one point ``x`` (3,): certainly outside the closed band (boxes)."""
+        if not isinstance(self.chart, BoxChart):
+            return False
+        lo, hi = self.chart.lo_list
+        w2 = sum((v - min(max(v, a), b)) ** 2 for v, a, b in zip(x.tolist(), lo, hi, strict=True))
+        return w2 >= (self.rho + self.delta) ** 2
+
+    def _eval1(self, x: np.ndarray):
+        """Single point (1, 3): the quantities of :meth:`_eval` with scalar arithmetic."""
+        if isinstance(self.chart, BoxChart):
+            dist, e, face, ua, ub, ga, gb = self.chart.coords1(x[0].tolist())
+            q = dist - self.rho
+            if dist == 0:  # inside the box: q_n and e_n from the region
+                d, _, en = self.region.closest(x)
+                q, e = float(d[0]) - self.rho, en[0].tolist()
+        else:  # ellipsoid (rho = 0): scalar nearest point and ray chart
+            q, e, face, ua, ub, ga, gb = self.chart.coords1(x[0].tolist())
+            q -= self.rho
+        i = face // 2
+        sa = stencil1(self.axes[(i + 1) % 3], ua)
+        sb = stencil1(self.axes[(i + 2) % 3], ub)
+        s, ds_dq = _qmap1(q, 0.0, self.delta, self.kappa1)
+        v1, da, db, ds = _interp1(self.F1, face, sa, sb, s)
+        k = ds * ds_dq
+        grad = [k * e[t] + da * ga[t] + db * gb[t] for t in range(3)]
+        return q, e, face, sa, sb, v1, grad
+
+    def _sample1(self, x: np.ndarray) -> FieldSample:
+        q, e, face, sa, sb, v1, grad = self._eval1(x)
+        g = math.sqrt(grad[0] ** 2 + grad[1] ** 2 + grad[2] ** 2)
+        qn = [-v / g for v in grad] if g > 1e-12 else e
+        if q <= self.delta_d:
+            v2 = 1.0
+        elif q >= self.delta:
+            v2 = 0.0
+        else:
+            s2 = _qmap1(q, self.delta_d, self.delta, self.kappa2)[0]
+            v2 = min(max(_interp1(self.F2, face, sa, sb, s2, deriv=False)[0], 0.0), 1.0)
+        v2t = min(max(2.0 * v1 / C_V1N, 0.0), 1.0)
+        Qn = np.array([qn])
+        qa, v2a, v2ta = np.array([q]), np.array([v2]), np.array([v2t])
+        if self.lac is None:
+            return FieldSample(qa, Qn, v2a, v2ta, None, np.zeros(1), np.zeros(1))
+        return self._with_lac_terms(x, qa, Qn, v2a, v2ta, np.array([e]))
+
+    def _with_lac_terms(self, x, q, Qn, v2, v2t, e) -> FieldSample:
+        lac = self.lac
+        assert lac is not None
+        if lac.construction == "skew" and lac.skew is not None:
+            wq = Qn @ lac.skew.T
+            qt = wq / np.sqrt(np.sum(wq**2, axis=1, keepdims=True) + lac.eps**2)
+        else:
+            gdir = lac.g if lac.g is not None else np.zeros(3)
+            qt = projected_goal(Qn, gdir, lac.eps)  # exactly orthogonal to Q_n
+        chi = _kernel_chi(lac, x - np.maximum(q, 0.0)[:, None] * e)  # foot point on Gamma
+        return FieldSample(q, Qn, v2, v2t, qt, chi, 1.0 - chi)
 
     def sample(self, x) -> FieldSample:
         x = self._pts(x)
-        q, e, face, a, b, v1, grad = self._eval(x)
+        if len(x) == 1:
+            return self._sample1(x)
+        q, e, face, u, v1, grad = self._eval(x)
         g = np.linalg.norm(grad, axis=1)
         Qn = np.where((g > 1e-12)[:, None], -grad / np.maximum(g, 1e-300)[:, None], e)
-        hq2 = (self.delta - self.delta_d) / (NQ2 - 1)
-        v2 = _interp(self.F2, face, a, b, np.clip(q, self.delta_d, self.delta), self.delta_d,
-                     hq2)[0]
+        s2 = _qmap(q, self.delta_d, self.delta, self.kappa2)[0]
+        v2 = _interp(self.F2, self.axes, face, u, s2)[0]
         v2 = np.where(q <= self.delta_d, 1.0, np.where(q >= self.delta, 0.0,
                                                        np.clip(v2, 0.0, 1.0)))
         v2t = np.clip(2.0 * v1 / C_V1N, 0.0, 1.0)
         m = len(x)
         if self.lac is None:
             return FieldSample(q, Qn, v2, v2t, None, np.zeros(m), np.zeros(m))
-        lac = self.lac
-        if lac.construction == "skew" and lac.skew is not None:
-            wq = Qn @ lac.skew.T
-            qt = wq / np.sqrt(np.sum(wq**2, axis=1, keepdims=True) + lac.eps**2)
-        else:
-            g = lac.g if lac.g is not None else np.zeros(3)
-            qt = projected_goal(Qn, g, lac.eps)  # exactly orthogonal to Q_n
-        chi = _kernel_chi(lac, x - np.maximum(q, 0.0)[:, None] * e)  # foot point on Gamma
-        return FieldSample(q, Qn, v2, v2t, qt, chi, 1.0 - chi)
+        return self._with_lac_terms(x, q, Qn, v2, v2t, e)
+
+
+def _gamma_slope(F: np.ndarray, axes: list[Axis]) -> float:
+    """Largest ``dF/ds`` at ``s = 0`` and ``s = 1`` over the table's nodes. Must be < 0: then
+    the table's ``Q_n = e_n`` on Gamma and Gamma_delta points out of the obstacle, not into it
+    (a BEM mesh too coarse for the band can flip it near Gamma_delta, where its flat triangles
+    cut inside the curved level)."""
+    dw = _weights(np.array([-1.0, 2.0]))[1]  # d/du weights of the nodes -1..2 at -1 and 2
+    worst = -np.inf
+    for f in range(6):
+        i = f // 2
+        na, nb = axes[(i + 1) % 3].size, axes[(i + 2) % 3].size
+        worst = max(worst, float(np.max(F[f, :na, :nb, :4] @ dw[0])),
+                    float(np.max(F[f, :na, :nb, -4:] @ dw[1])))
+    return worst * (F.shape[3] - 1)
+
+
+def _chart_of(region: Region, delta: float, rho: float):
+    """Chart, BEM-mesh axes, table axes and curvature radius ``kappa`` of Gamma."""
+    if isinstance(region, Box):
+        lo, hi = np.asarray(region.lower, float), np.asarray(region.upper, float)
+        ch = BoxChart(lo, hi, rho, rho + 0.5 * delta)
+        return (ch, ch.axes(MESH_H * delta, MESH_ARC), ch.axes(TABLE_H * delta, TABLE_ARC),
+                rho)
+    if isinstance(region, Ellipsoid):
+        c, a = np.asarray(region.center, float), np.asarray(region.semi_axes, float)
+        rc = RayChart(region, c, a + rho + 0.5 * delta)
+        thirds = np.array([-1.0, -1.0 / 3.0, 1.0 / 3.0, 1.0])
+        mesh = [Axis(thirds, np.full(3, max(1, CELLS // 3)))] * 3
+        n3 = max(3, (NA - 1) // 3)
+        table = [Axis(thirds, np.full(3, n3))] * 3
+        kappa = float(np.min(a) ** 2 / np.max(a)) + rho  # smallest curvature radius of Gamma
+        return rc, mesh, table, kappa
+    raise TypeError(f"no 3-D BEM chart for {type(region).__name__}")  # pragma: no cover
 
 
 def build_spatial_field(region: Region, delta: float, delta_d: float, rho: float,
                         key: tuple = ()) -> SpatialBandField:
-    """Solve ``V1n`` and ``V2n`` by BEM on the level meshes and tabulate them (two solves)."""
-    lo, hi = region.bbox() if hasattr(region, "bbox") else _bbox(region)
-    c = 0.5 * (lo + hi)
-    s = 0.5 * (hi - lo) + rho + 0.5 * delta
-    sol1 = _solve(region, rho, c, s, 0.0, delta, C_V1N)
-    sol2 = _solve(region, rho, c, s, delta_d, delta, 1.0)
-    F1 = _table(sol1, region, rho, c, s, np.linspace(0.0, delta, NQ), C_V1N)
-    F2 = _table(sol2, region, rho, c, s, np.linspace(delta_d, delta, NQ2), 1.0)
-    diag = {"triangles": 2 * 12 * CELLS**2, "grid": (6, NA, NA, NQ), "bem_solves": 2}
-    return SpatialBandField(region, delta, delta_d, rho, c, s, F1, F2, sol1, diagnostics=diag,
-                            key=key)
+    """Solve ``V1n`` and ``V2n`` by BEM on the level meshes and tabulate them (two solves).
 
-
-def _bbox(region) -> tuple[np.ndarray, np.ndarray]:
-    if hasattr(region, "lower"):
-        return np.asarray(region.lower, float), np.asarray(region.upper, float)
-    c = np.asarray(region.center, float)
-    a = np.asarray(region.semi_axes, float)
-    return c - a, c + a
+    Args:
+        region: a 3-D :class:`Box` or :class:`Ellipsoid` (axis-aligned).
+        delta, delta_d: band and full-strength sub-band widths [field units].
+        rho: inflation of the obstacle that defines Gamma (> 0 for boxes).
+    """
+    t0 = time.perf_counter()
+    chart, mesh_axes, axes, kappa = _chart_of(region, delta, rho)
+    kappa += GRADING * delta
+    sol1 = _solve(chart, mesh_axes, 0.0, delta, C_V1N)
+    sol2 = _solve(chart, mesh_axes, delta_d, delta, 1.0)
+    t1 = time.perf_counter()
+    kappa2 = kappa + delta_d
+    F1 = _table(sol1, chart, axes, _qlevels(NQ, 0.0, delta, kappa), C_V1N)
+    F2 = _table(sol2, chart, axes, _qlevels(NQ2, delta_d, delta, kappa2), 1.0)
+    slope = _gamma_slope(F1, axes)
+    if not slope < 0:
+        raise BemError(
+            f"obstacle '{region.name}': the BEM field V1n does not decrease across the band "
+            f"everywhere (slope {slope:.3g} at the table's worst node: the mesh is too coarse "
+            "for this band): widen the band, or set [steering] fields = \"distance\""
+        )
+    diag = {
+        "fields": "harmonic (BEM, 3-D)",
+        "unknowns": (sol1.diagnostics.unknowns, sol2.diagnostics.unknowns),
+        "grid": tuple(F1.shape), "bem_solves": 2,
+        "gamma_slope": slope, "solve_seconds": t1 - t0, "table_seconds": time.perf_counter() - t1,
+    }
+    return SpatialBandField(region, delta, delta_d, rho, chart, axes, F1, F2, kappa, kappa2,
+                            sol1, diagnostics=diag, key=key)

@@ -10,34 +10,62 @@ from ``Gamma``; ``Gamma_delta_d`` at ``delta_d`` (default ``INNER * delta``).
 obstacle: the cache key is the obstacle's geometry and band parameters, so adding or deleting
 an obstacle rebuilds only that obstacle's fields.
 
-3-D boxes and ellipsoids get distance-based fields by default (``OffsetBandField``: ``Q_n =
-e_n``, not harmonic) and the harmonic BEM fields of :mod:`~vpf_sym.control._spatial` with
-``HARMONIC_3D = True`` (opt-in: ~10-15 s of BEM per obstacle, ~0.5 ms per field evaluation,
-``Q_n`` within ~3e-2 of the direct BEM for ellipsoids, ~0.2 at rounded box edges). N >= 4:
-distance-based only.
+``fields`` (the scenario's ``[steering] fields``, :data:`FIELD_KINDS`) chooses the fields of
+boxes and ellipsoids in 3-D and N-D field spaces: ``"harmonic"`` (the default, MATH.md §7:
+``V1n``, ``V2n`` harmonic in the band) builds the BEM fields of
+:mod:`~vpf_sym.control._spatial` in 3-D (two BEM solves per obstacle, a few seconds);
+``"distance"`` builds :class:`~vpf_sym.control.fields.OffsetBandField` (``Q_n = e_n``, linear
+ramps: not harmonic, no build cost). Both use the same ``Gamma`` (the box inflated by
+``ROUNDING * delta``, or the ellipsoid), so clearances, bands and the certifier's geometry do
+not depend on the choice. N = 4 boxes and ellipsoids get the BEM fields of
+:mod:`~vpf_sym.control._spatial_nd` (tabulated on a folded orthant chart, ~1-2 min to build on
+a loaded machine) unless the box needs more than ``_spatial_nd.MAX_PATCHES`` BEM patches per
+surface (a band narrow for the box). Those and N > 4 (``_spatial_nd.MAX_DIM``) boxes and
+ellipsoids have no harmonic field yet: with ``"harmonic"`` they fall back to the distance-based
+field with a :class:`FieldFallbackWarning` (an error would make every N-D box scenario fail by
+default; the fallback keeps what the steering law and its stopping argument need, ``Q_n = e_n``
+on Gamma exactly and magnitudes that go continuously from 1 to 0 across the band, and its
+``repr`` says it is not harmonic). 2-D fields and balls (any N) are harmonic for either value,
+and share one cache entry.
 """
 
 from __future__ import annotations
+
+import warnings
 
 import numpy as np
 
 from vpf_sym.control._curve2d import ArcLineCurve, EllipseCurve
 from vpf_sym.control._planar import build_planar_field
 from vpf_sym.control._spatial import build_spatial_field
+from vpf_sym.control._spatial_nd import MAX_DIM as ND_MAX_DIM
+from vpf_sym.control._spatial_nd import MAX_PATCHES as ND_MAX_PATCHES
+from vpf_sym.control._spatial_nd import build_nd_field
+from vpf_sym.control._spatial_nd import patch_count as nd_patch_count
 from vpf_sym.control.fields import BandField, OffsetBandField, RadialBandField
 from vpf_sym.control.obstacles import Ball, Box, Ellipsoid, Polygon, Region, region_from_obstacle
-from vpf_sym.exceptions import GeometryError
+from vpf_sym.exceptions import GeometryError, InputError
 
-__all__ = ["FIELD_CACHE", "INNER", "ROUNDING", "band_field", "band_params", "clear_cache"]
+__all__ = [
+    "FIELD_CACHE", "FIELD_KINDS", "INNER", "ROUNDING", "FieldFallbackWarning", "band_field",
+    "band_params", "clear_cache",
+]
 
 INNER = 0.4  # default delta_d / delta
 ROUNDING = 0.1  # rho / delta for boxes and polygons
 FILLET = 2.0  # reentrant-corner fillet radius / delta (> 1: chart covers the band)
 
-HARMONIC_3D = False  # 3-D boxes/ellipsoids: BEM fields (_spatial) instead of distance-based
-ROUNDING_3D = 0.5  # rho / delta for 3-D boxes with BEM fields (sharper edges need finer tables)
+FIELD_KINDS = ("harmonic", "distance")  # values of the scenario key [steering] fields
+
+NO_HARMONIC_ND = (f"harmonic fields of N > {ND_MAX_DIM} boxes/ellipsoids (or of N = 4 ones "
+                  f"needing > {ND_MAX_PATCHES} BEM patches per surface: band narrow for the "
+                  "box) are not built: distance-based")
 
 FIELD_CACHE: dict[tuple, BandField] = {}
+
+
+class FieldFallbackWarning(UserWarning):
+    """Harmonic fields were asked for where none are built (N > 4 boxes and ellipsoids)."""
 
 
 def clear_cache() -> None:
@@ -63,11 +91,23 @@ def band_params(obstacle) -> tuple[float, float]:
     return delta, dd
 
 
-def _key(obstacle, dim: int) -> tuple:
+def _field_kind(obstacle, dim: int, fields: str) -> str:
+    """The ``fields`` value that matters for this obstacle ("harmonic" where both agree)."""
+    if fields not in FIELD_KINDS:
+        raise InputError(
+            f"fields must be one of {', '.join(FIELD_KINDS)}, got {fields!r}: set "
+            "[steering] fields accordingly"
+        )
+    if dim == 2 or obstacle.shape == "ball":
+        return "harmonic"  # 2-D fields and balls are harmonic for either value
+    return fields
+
+
+def _key(obstacle, dim: int, fields: str = "harmonic") -> tuple:
     return (
         obstacle.shape, dim, obstacle.lower, obstacle.upper, obstacle.center, obstacle.radius,
         obstacle.semi_axes, obstacle.vertices, float(obstacle.band), obstacle.inner,
-        HARMONIC_3D and dim == 3,
+        _field_kind(obstacle, dim, fields),
     )
 
 
@@ -76,19 +116,26 @@ def band_region(obstacle, dim: int) -> Region:
     return region_from_obstacle(obstacle, dim)
 
 
-def band_field(obstacle, dim: int) -> BandField:
+def band_field(obstacle, dim: int, fields: str = "harmonic") -> BandField:
     """Cached fields of one obstacle (geometry-only part; the LAC is added by the controller).
+
+    Args:
+        obstacle: a scenario :class:`~vpf_sym.scenario.Obstacle`.
+        dim: field-space dimension.
+        fields: the scenario's ``[steering] fields``, one of :data:`FIELD_KINDS` (see the
+            module docstring); part of the cache key.
 
     Raises:
         GeometryError: bad band parameters, or a band that folds onto itself.
+        InputError: ``fields`` not in :data:`FIELD_KINDS`.
     """
-    key = _key(obstacle, dim)
+    key = _key(obstacle, dim, fields)
     hit = FIELD_CACHE.get(key)
     if hit is not None:
         return hit
     region = band_region(obstacle, dim)
     delta, dd = band_params(obstacle)
-    fld = _build(region, delta, dd, key)
+    fld = _build(region, delta, dd, key, key[-1])
     FIELD_CACHE[key] = fld
     return fld
 
@@ -125,7 +172,7 @@ def _check_band_chart(curve, delta: float, name: str) -> None:
             )
 
 
-def _build(region: Region, delta: float, dd: float, key: tuple) -> BandField:
+def _build(region: Region, delta: float, dd: float, key: tuple, fields: str) -> BandField:
     if isinstance(region, Ball):
         return RadialBandField(region, delta, dd, key=key)
     if region.dim == 2:
@@ -134,8 +181,16 @@ def _build(region: Region, delta: float, dd: float, key: tuple) -> BandField:
         return build_planar_field(region, curve, delta, dd, rho, key=key)
     if isinstance(region, Polygon):  # pragma: no cover - polygons are 2-D
         raise GeometryError(f"obstacle '{region.name}': polygons are 2-D")
-    if HARMONIC_3D and region.dim == 3:
-        rho3 = ROUNDING_3D * delta if isinstance(region, Box) else 0.0
-        return build_spatial_field(region, delta, dd, rho3, key=key)
     rho = ROUNDING * delta if isinstance(region, Box) else 0.0
-    return OffsetBandField(region, delta, dd, rho=rho, key=key)
+    if fields == "harmonic" and region.dim == 3:
+        return build_spatial_field(region, delta, dd, rho, key=key)
+    if (fields == "harmonic" and 4 <= region.dim <= ND_MAX_DIM
+            and nd_patch_count(region, delta, rho) <= ND_MAX_PATCHES):
+        return build_nd_field(region, delta, dd, rho, key=key)
+    note = ""
+    if fields == "harmonic":
+        note = NO_HARMONIC_ND
+        warnings.warn(
+            f"obstacle '{region.name}': {NO_HARMONIC_ND}; set [steering] fields = \"distance\" "
+            "to silence this", FieldFallbackWarning, stacklevel=3)
+    return OffsetBandField(region, delta, dd, rho=rho, key=key, note=note)

@@ -7,11 +7,12 @@ Field space is task space (gripper position) or joint space. Three kinds, chosen
   ``V2n`` from boundary elements in the band, tabulated on a grid in normal coordinates.
 * :class:`RadialBandField` (ball, any N): the exact shell solutions ``A + B r^(2-N)``
   (``A + B ln r`` in 2-D), which the BEM reproduces (tested).
-* :class:`OffsetBandField` (box/ellipsoid with N >= 3, the default): distance-based fields
-  (``Q_n = e_n``, ``V1n = C (1 - q_n/delta)``, linear ``V2n`` ramp): not harmonic, a
-  documented approximation. In 3-D the harmonic BEM fields of
-  :class:`~vpf_sym.control._spatial.SpatialBandField` are opt-in (``bands.HARMONIC_3D``); no
-  N >= 4 surface mesh is built.
+* :class:`~vpf_sym.control._spatial.SpatialBandField` (3-D box/ellipsoid, the default
+  ``[steering] fields = "harmonic"``): BEM solutions in the band, tabulated on a chart.
+* :class:`OffsetBandField` (box/ellipsoid with N >= 3 and ``fields = "distance"``, and the
+  N >= 4 fallback for ``"harmonic"``): distance-based fields (``Q_n = e_n``,
+  ``V1n = C (1 - q_n/delta)``, linear ``V2n`` ramp): not harmonic, a documented
+  approximation.
 
 Common to all: ``V2t = min(1, 2 V1n/C)``, which *is* the harmonic function of (28) (1 on
 ``Gamma`` and on ``Gamma' = {V1n = C/2}``, 0 on ``Gamma_delta``) by uniqueness; the band
@@ -271,7 +272,8 @@ class OffsetBandField(_NdLacMixin, BandField):
     ``q_n`` = signed distance to ``Gamma`` = ``A`` inflated by ``rho``; ``Q_n = e_n``;
     ``V1n = C (1 - q_n/delta)``; ``V2n`` = 1 for ``q_n <= delta_d``, linear to 0 at ``delta``.
     These are not harmonic; they keep the properties the steering law needs (``Q_n = e_n``
-    on Gamma, magnitudes 1 -> 0 continuously across the band).
+    on Gamma, magnitudes 1 -> 0 continuously across the band). ``note`` says why this field
+    stands in for a harmonic one that was asked for (shown by ``repr``; empty if none).
     """
 
     region: Region
@@ -280,6 +282,13 @@ class OffsetBandField(_NdLacMixin, BandField):
     rho: float = 0.0
     lac: NdLac | None = None
     key: tuple = field(default=())
+    note: str = ""
+
+    def __repr__(self) -> str:
+        why = f"; {self.note}" if self.note else ""
+        return (f"OffsetBandField({type(self.region).__name__} '{self.region.name}', "
+                f"{self.dim}-D, distance-based (Q_n = e_n, not harmonic){why}, "
+                f"delta={self.delta:g}, rho={self.rho:g})")
 
     @property
     def dim(self) -> int:  # type: ignore[override]

@@ -30,9 +30,11 @@ MODES = ("free", "spf", "vpf", "blind")
 SHAPES = ("box", "ball", "ellipsoid", "polygon")
 SPACES = ("task", "joint")
 GAIN_POLICIES = ("default", "certified")
-GAIN_NAMES = ("alpha1", "c_qdot", "alpha2", "v_sat", "d_c")  # as vpf_sym.control.gains.GAIN_KEYS
+# as vpf_sym.control.gains.GAIN_KEYS
+GAIN_NAMES = ("alpha1", "c_qdot", "alpha2", "v_sat", "d_c", "alpha1_eps")
 LAC_KINDS = ("projected", "skew")
 CIRCULATIONS = ("ccw", "cw")
+FIELD_KINDS = ("harmonic", "distance")  # as vpf_sym.control.bands.FIELD_KINDS
 METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
 SHAPE_KEYS = {
     "box": ("lower", "upper"),
@@ -295,6 +297,7 @@ def _steering(data: Any, where: str) -> Steering:
         clamp=t.boolean("clamp", False),
         lac=t.string("lac", "projected", LAC_KINDS) or "projected",
         circulation=t.string("circulation", "ccw", CIRCULATIONS) or "ccw",
+        fields=t.string("fields", "harmonic", FIELD_KINDS) or "harmonic",
     )
 
 

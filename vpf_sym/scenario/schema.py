@@ -74,6 +74,11 @@ class Steering:
         lac: N-D LAC construction ("projected" or "skew"); 2-D uses the flow-line mixed problem.
         circulation: sense of the blind LAC's circulation, "ccw" or "cw" (2-D: counter-clockwise
             or clockwise seen from +z; N-D: along the controller's circulation plane).
+        fields: band fields of boxes and ellipsoids in 3-D and N-D field spaces (MATH.md §7):
+            "harmonic" (default: ``V1n``, ``V2n`` harmonic in the band, solved by boundary
+            elements; in N >= 4 not built yet, so these shapes fall back to "distance" with a
+            warning) or "distance" (``Q_n = e_n``, linear ramps: cheap, not harmonic). 2-D
+            fields and balls are harmonic either way.
     """
 
     mode: str = "vpf"
@@ -81,6 +86,7 @@ class Steering:
     clamp: bool = False
     lac: str = "projected"
     circulation: str = "ccw"
+    fields: str = "harmonic"
 
     def gains_dict(self) -> dict[str, float] | None:
         """Explicit gains as a dict, or None when ``gains`` names a policy."""

@@ -14,4 +14,5 @@ def test_bench_control_quick(capsys):
     spec.loader.exec_module(mod)
     assert mod.main(["--quick"]) == 0
     out = capsys.readouterr().out
-    assert out.count("| polar") == 1 and out.count("| ur5") == 1
+    assert out.count("| polar") == 1 and out.count("| ur5") == 3
+    assert out.count("| box") == 1 and out.count("| ellipsoid") == 1

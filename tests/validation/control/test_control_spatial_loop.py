@@ -1,0 +1,66 @@
+"""Closed loop in a 3-D field space with the default (harmonic BEM) box fields.
+
+A point mass on three prismatic joints (joint space = Cartesian space, ``D = I``, gravity
+compensated) starts in front of a box that sits on the straight PD path to the target, a little
+off the box's axis. With the harmonic fields the SPF (PPC only) comes to rest on the box's
+near face (the PD pull balances the PPC there), and the VPF's N-D LAC slides it round the box
+to the target, never entering the box (the paper's claim, MATH.md §6-§7, in 3-D).
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from vpf_sym.control import _spatial, build_controller
+from vpf_sym.scenario.check import check_scenario
+from vpf_sym.scenario.load import scenario_from_dict
+from vpf_sym.sim import simulate
+
+LINK = ('<link name="{0}"><inertial><mass value="{1}"/><inertia ixx="{2}" ixy="0" ixz="0" '
+        'iyy="{2}" iyz="0" izz="{2}"/></inertial></link>')
+JOINT = ('<joint name="{0}" type="prismatic"><parent link="{1}"/><child link="{2}"/>'
+         '<axis xyz="{3}"/><limit lower="-5" upper="5" effort="100" velocity="10"/></joint>')
+REACH_TOL = 0.05  # [m] the scenario's target tolerance (the PD converges exponentially)
+STALL_ERROR = 0.5  # [m] the SPF rests on the near face, ~1.1 m from the target
+
+
+def point_mass_urdf(path):
+    text = ('<robot name="point3"><link name="world"/>' + LINK.format("sx", 0, 0)
+            + LINK.format("sy", 0, 0) + LINK.format("p", 1, 1e-3)
+            + JOINT.format("x", "world", "sx", "1 0 0") + JOINT.format("y", "sx", "sy", "0 1 0")
+            + JOINT.format("z", "sy", "p", "0 0 1") + "</robot>")
+    path.write_text(text)
+    return str(path)
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory):
+    mp = pytest.MonkeyPatch()  # a coarser BEM mesh than shipped: the closed loop is the point
+    mp.setattr(_spatial, "MESH_H", 1.0)
+    urdf = point_mass_urdf(tmp_path_factory.mktemp("robot") / "point3.urdf")
+    sc = scenario_from_dict({
+        "robot": urdf, "space": "joint", "start": [0.0, 0.1, 0.08], "target": [1.6, 0.0, 0.05],
+        "pd": {"kp": 1.0, "kd": 2.0, "gravity_compensation": True},
+        "steering": {"mode": "vpf"},
+        "obstacles": [{"shape": "box", "lower": [0.6, -0.3, -0.25], "upper": [0.9, 0.25, 0.3],
+                       "band": 0.2, "name": "box"}],
+        "sim": {"duration": 30.0},
+    })
+    assert sc.steering.fields == "harmonic"  # the default
+    robot = check_scenario(sc)
+    ctrl = build_controller(sc, robot)
+    yield sc, robot, ctrl
+    mp.undo()
+
+
+def test_vpf_reaches_round_the_box_and_spf_stalls(scene):
+    sc, robot, ctrl = scene
+    assert isinstance(ctrl.steering[0].field, _spatial.SpatialBandField)
+    res = simulate(sc, robot=robot, controller=ctrl).metrics
+    assert res.reached and not res.penetrated and res.min_clearance[0] > 0
+    assert res.final_error < REACH_TOL
+    spf = dataclasses.replace(sc, steering=dataclasses.replace(sc.steering, mode="spf"))
+    m = simulate(spf, robot=robot, controller=build_controller(spf, robot)).metrics
+    assert not m.penetrated and m.stalled and m.final_error > STALL_ERROR
+    assert np.isfinite(m.peak_effort)

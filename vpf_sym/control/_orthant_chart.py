@@ -1,0 +1,156 @@
+"""Folded orthant chart of an N-D band and its tensor cubic interpolant (private).
+
+See :mod:`~vpf_sym.control._spatial_nd` for the construction: points are folded to
+``z = c + |x - c|``; the chart gives a face ``i`` (N of them), N - 1 coordinates ``u_j``
+(boxes: the N-D normal coordinates of :class:`~vpf_sym.control._band_chart.BoxChart`; ellipsoids:
+rays ``u_j = v_j / v_i``) with analytic gradients, and back the point ``X(i, u, q)``. Each
+spatial axis has two pieces of uniform nodes; stencils stay inside a piece.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from vpf_sym.control._grid import _weights
+from vpf_sym.control.obstacles import Region
+
+
+@dataclass(frozen=True)
+class OrthantChart:
+    """Folded chart of one orthant; ``kind`` "box" (``lo, hi, rho, L``) or "ray" (``S``).
+
+    ``breaks`` (N, 3) and ``cells`` (N, 2): the two pieces of each spatial axis."""
+
+    kind: str
+    c: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    rho: float
+    L: float
+    S: np.ndarray
+    region: Region
+    breaks: np.ndarray
+    cells: np.ndarray
+
+    @property
+    def dim(self) -> int:
+        return len(self.c)
+
+    @property
+    def sizes(self) -> np.ndarray:
+        return self.cells.sum(axis=1) + 1
+
+    def nodes(self, j: int) -> np.ndarray:
+        b, c = self.breaks[j], self.cells[j]
+        return np.concatenate([b[0] + (b[1] - b[0]) * np.arange(c[0]) / c[0],
+                               b[1] + (b[2] - b[1]) * np.arange(c[1] + 1) / c[1]])
+
+    def coords(self, z: np.ndarray):
+        """Face (m,), chart coordinates ``u`` (m, N-1) and ``grad_z u`` (m, N-1, N) of
+        folded points ``z`` (m, N) (``z >= c``)."""
+        m, n = z.shape
+        r = np.arange(m)
+        if self.kind == "box":
+            y = np.minimum(z, self.hi)
+            w = z - y
+            i = np.argmax(w, axis=1)
+            wi = np.maximum(w[r, i], 1e-300)
+        else:
+            w = (z - self.c) / self.S
+            i = np.argmax(w, axis=1)
+            wi = np.maximum(w[r, i], 1e-300)
+        base = np.arange(n - 1)
+        cols = base[None] + (base[None] >= i[:, None])  # (m, N-1) tangent axes
+        wj = np.take_along_axis(w, cols, axis=1)
+        gu = np.zeros((m, n - 1, n))
+        rr = r[:, None]
+        tt = base[None]
+        if self.kind == "box":
+            yj = np.take_along_axis(y, cols, axis=1)
+            clipped = wj > 0
+            u = yj + self.L * np.arctan2(wj, wi[:, None])
+            den = np.where(clipped, wj**2 + wi[:, None] ** 2, 1.0)
+            gu[rr, tt, cols] = np.where(clipped, self.L * wi[:, None] / den, 1.0)
+            gu[rr, tt, i[:, None]] = np.where(clipped, -self.L * wj / den, 0.0)
+        else:
+            u = wj / wi[:, None]
+            gu[rr, tt, cols] = 1.0 / wi[:, None] / self.S[cols]
+            gu[rr, tt, i[:, None]] = -wj / wi[:, None] ** 2 / self.S[i][:, None]
+        return i, u, gu, cols
+
+    def points(self, i: int, u: np.ndarray, q: float) -> np.ndarray:
+        """``X(i, u, q)`` (m, N): the folded point with face ``i``, coordinates ``u`` (m, N-1)
+        at level ``q``."""
+        n = self.dim
+        cols = [j for j in range(n) if j != i]
+        if self.kind == "box":
+            y = np.empty((len(u), n))
+            E = np.empty((len(u), n))
+            y[:, i], E[:, i] = self.hi[i], 1.0
+            y[:, cols] = np.minimum(u, self.hi[cols])
+            E[:, cols] = np.tan((u - y[:, cols]) / self.L)
+            E /= np.linalg.norm(E, axis=1)[:, None]
+            return y + (self.rho + q) * E
+        d = np.empty((len(u), n))
+        d[:, i] = 1.0
+        d[:, cols] = u
+        d *= self.S
+        lo, hi = np.zeros(len(u)), np.ones(len(u))
+        while True:  # q_n grows along rays from the centre of a convex body
+            out = self.region.signed_distance(self.c + hi[:, None] * d) > q
+            if np.all(out):
+                break
+            hi = np.where(out, hi, 2.0 * hi)
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            above = self.region.signed_distance(self.c + mid[:, None] * d) > q
+            hi, lo = np.where(above, mid, hi), np.where(above, lo, mid)
+        return self.c + (0.5 * (lo + hi))[:, None] * d
+
+
+def _stencils(ch: OrthantChart, ax: np.ndarray, u: np.ndarray):
+    """Node indices, weights and d/du weights (each (m, 4)) of ``u`` (m,) on axes ``ax``."""
+    br, cells = ch.breaks[ax], ch.cells[ax]
+    u = np.clip(u, br[:, 0], br[:, 2])
+    k = (u >= br[:, 1]).astype(int)
+    r = np.arange(len(u))
+    c = cells[r, k]
+    h = (br[r, k + 1] - br[r, k]) / c
+    loc = (u - br[r, k]) / h
+    j0 = np.clip(np.floor(loc).astype(int) - 1, 0, c - 3)
+    w, dw = _weights(loc - j0 - 1)
+    off = np.where(k == 1, cells[:, 0], 0)
+    return (off + j0)[:, None] + np.arange(4)[None], w, dw / h[:, None]
+
+
+def _interp(F: np.ndarray, ch: OrthantChart, face, u, cols, s, deriv: bool = True):
+    """Value (m,), chart derivatives (m, N-1) and ``d/ds`` (m,) of the table ``F``
+    (N, n^(N-1) flattened, nq)."""
+    m, d1 = u.shape
+    nmax = int(ch.sizes.max())
+    nq = F.shape[-1]
+    us = s * (nq - 1)
+    iq0 = np.clip(np.floor(us).astype(int) - 1, 0, nq - 4)
+    wq, dwq = _weights(us - iq0 - 1)
+    idx = (face * nmax**d1 * nq + iq0).reshape([m] + [1] * d1)
+    W, DW = [], []
+    for t in range(d1):
+        it, wt, dwt = _stencils(ch, cols[:, t], u[:, t])
+        sh = [m] + [1] * d1
+        sh[t + 1] = 4
+        idx = idx + (it * (nmax ** (d1 - 1 - t) * nq)).reshape(sh)
+        W.append(wt)
+        DW.append(dwt)
+    idx = idx[..., None] + np.arange(4)  # level axis last
+    blk = F.reshape(-1)[idx]  # (m, 4, ..., 4)
+    W.append(wq)
+    DW.append(dwq * (nq - 1))
+    letters = "abcdefghij"[: d1 + 1]
+    spec = "m" + letters + "," + ",".join("m" + a for a in letters) + "->m"
+    val = np.einsum(spec, blk, *W)
+    if not deriv:
+        return val, None, None
+    ders = [np.einsum(spec, blk, *(W[:t] + [DW[t]] + W[t + 1:])) for t in range(d1 + 1)]
+    return val, np.stack(ders[:d1], axis=1), ders[d1]

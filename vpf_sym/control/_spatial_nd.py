@@ -1,0 +1,349 @@
+"""Harmonic band fields of N-D (N >= 4) axis-aligned boxes and ellipsoids, tabulated (private).
+
+Geometry as in 3-D (:mod:`~vpf_sym.control._spatial`): ``Gamma`` = the level ``q_n = 0`` of
+the exact signed distance (boxes inflated by ``rho``), ``Gamma_delta_d``, ``Gamma_delta`` its
+parallel surfaces. Each level is a cube-facet patch boundary on an exact normal-coordinate map
+of :mod:`vpf_sym.bem._levelmaps`; ``V1n`` (``C`` on Gamma, 0 on Gamma_delta) and ``V2n`` (1
+on Gamma_delta_d, 0 on Gamma_delta) are solved by ``bem.solve`` (two solves).
+
+Table. The obstacle is axis-aligned and the Dirichlet data constant, so the fields are even
+under the ``2^N`` reflections about the centre ``c``: a point is folded to ``z = c + |x - c|``
+and only the positive orthant is tabulated (``grad`` unfolds by ``sgn(x - c)``). Chart of the
+orthant (N faces ``i``, N - 1 coordinates ``u_j``, ``j != i``, and the level ``q``):
+
+* box: ``y = clip(z, lo, hi)``, ``w = z - y``, ``q = |w| - rho``, ``i = argmax w``,
+  ``u_j = y_j + L atan2(w_j, w_i)`` (the N-D :class:`~vpf_sym.control._band_chart.BoxChart`);
+  pieces per axis ``[c_j, hi_j]`` (flat) and ``[hi_j, hi_j + L pi/4]`` (arc).
+* ellipsoid: ``v = (z - c)/S``, ``i = argmax v``, ``u_j = v_j / v_i`` in ``[0, 1]`` (rays from
+  the centre), two pieces ``[0, 1/2], [1/2, 1]``; nodes at level ``q`` by bisection on rays.
+
+``F(i, u, s(q))`` is the tensor 4-point Lagrange interpolant (stencils inside one piece) with
+the graded level coordinate ``s`` of :func:`~vpf_sym.control._spatial._qmap`. The end levels
+carry the Dirichlet values exactly, so ``F`` is constant on Gamma and Gamma_delta and
+``grad V1n = F_s s'(q) e_n`` there: ``Q_n = e_n`` (Hopf) to rounding, which the PPC stopping
+argument needs. Inside, ``grad V1n = F_s s' e_n + sum_j F_j grad u_j`` (analytic chart
+gradients). Table size ``N * n^(N-1) * levels`` (n = nodes per orthant axis).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from vpf_sym import bem
+from vpf_sym.bem._levelmaps import (
+    ParallelEllipsoidLevel,
+    ParallelEllipsoidMap,
+    RoundedBoxLevel,
+    RoundedBoxMap,
+    rounded_box_counts,
+)
+from vpf_sym.bem.shapes import _patches_boundary
+from vpf_sym.control._ellipsoid import ellipsoid_nearest1
+from vpf_sym.control._grid import _weights1
+from vpf_sym.control._orthant_chart import OrthantChart, _interp
+from vpf_sym.control._spatial import GRADING, _qlevels, _qmap, _qmap1
+from vpf_sym.control.fields import C_V1N, BandField, FieldSample, NdLac, _NdLacMixin
+from vpf_sym.control.obstacles import Box, Ellipsoid, Region
+from vpf_sym.exceptions import BemError
+
+MAX_DIM = 4  # largest N validated (tests); beyond, bands.py keeps the distance fallback
+MAX_PATCHES = 1500  # BEM patches per surface beyond which bands.py keeps the fallback (dense
+# LU of 2 x 1500 unknowns and the table's representation sums: several minutes per obstacle)
+MESH_H = 1.0  # BEM: flat cell size / delta (boxes)
+MESH_ARC = 1  # BEM: cells per rounded-edge arc (boxes)
+MESH_CELLS = 3  # BEM: cells per cube-facet axis (ellipsoids)
+TABLE_FLAT = 3  # table: cells on the flat half-axis (boxes) / per ray piece (ellipsoids)
+TABLE_ARC = 3  # table: cells on the arc piece (boxes); >= 3 for a cubic stencil
+NQ = 7  # table levels across [0, delta] (V1n)
+NQ2 = 5  # table levels across [delta_d, delta] (V2n)
+
+
+@dataclass(frozen=True)
+class NdSpatialBandField(_NdLacMixin, BandField):
+    """Harmonic BEM band field of an N-D box or ellipsoid (N >= 4); see the module docstring.
+
+    Attributes (beyond :class:`BandField`): ``chart``; ``F1`` (N, n^(N-1), NQ) ``V1n`` on
+    ``[0, delta]``, ``F2`` (N, n^(N-1), NQ2) ``V2n`` on ``[delta_d, delta]``;
+    ``kappa1``/``kappa2`` grading lengths; ``sol_v1n``, ``sol_v2n`` the BEM solutions.
+    """
+
+    region: Region
+    delta: float
+    delta_d: float
+    rho: float
+    chart: OrthantChart
+    F1: np.ndarray
+    F2: np.ndarray
+    kappa1: float
+    kappa2: float
+    sol_v1n: bem.Solution
+    sol_v2n: bem.Solution
+    lac: NdLac | None = None
+    diagnostics: dict = field(default_factory=dict)
+    key: tuple = ()
+
+    @property
+    def dim(self) -> int:  # type: ignore[override]
+        return self.region.dim
+
+    def __repr__(self) -> str:
+        return (f"NdSpatialBandField({type(self.region).__name__} '{self.region.name}', "
+                f"{self.dim}-D harmonic BEM, delta={self.delta:g}, rho={self.rho:g})")
+
+    def with_lac(self, lac: NdLac) -> NdSpatialBandField:
+        return replace(self, lac=lac)
+
+    def _eval(self, x: np.ndarray):
+        d, _, e = self.region.closest(x)
+        q = d - self.rho
+        c = self.chart.c
+        sg = np.where(x >= c, 1.0, -1.0)
+        face, u, gu, cols = self.chart.coords(c + np.abs(x - c))
+        s, ds_dq = _qmap(q, 0.0, self.delta, self.kappa1)
+        v1, du, dsv = _interp(self.F1, self.chart, face, u, cols, s)
+        grad_z = np.einsum("mt,mtk->mk", du, gu)
+        grad = (dsv * ds_dq)[:, None] * e + sg * grad_z
+        return q, e, face, u, cols, v1, grad
+
+    def V1n(self, x) -> np.ndarray:
+        return self._eval(self._pts(x))[5]
+
+    def grad_V1n(self, x) -> np.ndarray:
+        return self._eval(self._pts(x))[6]
+
+    def _lists(self):
+        """Plain-float copies of the chart and the tables as (N, n, ..., n, nq) arrays."""
+        got = self.__dict__.get("_fast")
+        if got is None:
+            ch, n = self.chart, self.dim
+            nmax = int(ch.sizes.max())
+            got = (ch.c.tolist(), ch.hi.tolist(), ch.S.tolist(), ch.breaks.tolist(),
+                   ch.cells.tolist(), self.F1.reshape((n,) + (nmax,) * (n - 1) + (-1,)),
+                   self.F2.reshape((n,) + (nmax,) * (n - 1) + (-1,)),
+                   "".join(chr(97 + t) for t in range(n)))
+            object.__setattr__(self, "_fast", got)
+        return got
+
+    def outside(self, x: np.ndarray) -> bool:
+        """Cheap test for one point ``x`` (N,): certainly outside the closed band (boxes)."""
+        if self.chart.kind != "box":
+            return False
+        lo, hi = self.chart.lo.tolist(), self.chart.hi.tolist()
+        w2 = sum((v - min(max(v, a), b)) ** 2 for v, a, b in zip(x.tolist(), lo, hi, strict=True))
+        return w2 >= (self.rho + self.delta) ** 2
+
+    def _axes_list(self) -> list[float]:
+        return list(self.region.semi_axes)  # type: ignore[attr-defined]
+
+    def _sample1(self, x: np.ndarray) -> FieldSample:
+        """One point (1, N), the control loop's case: :meth:`sample` with scalar chart and
+        stencil arithmetic and one ``einsum`` for the value and all derivatives."""
+        c, hi, S, br, cells, F1, F2, abc = self._lists()
+        n, box, L = self.dim, self.chart.kind == "box", self.chart.L
+        xl = x[0].tolist()
+        sg = [1.0 if xl[t] >= c[t] else -1.0 for t in range(n)]
+        z = [c[t] + abs(xl[t] - c[t]) for t in range(n)]
+        y = [min(z[t], hi[t]) for t in range(n)]
+        w = [z[t] - y[t] for t in range(n)] if box else [(z[t] - c[t]) / S[t] for t in range(n)]
+        if box and any(v > 0 for v in w):  # outside the box: q_n, e_n from w = z - clip(z)
+            dist = math.sqrt(sum(v * v for v in w))
+            q, e = dist - self.rho, np.array([sg[t] * w[t] / dist for t in range(n)])
+        elif box:
+            d, _, en = self.region.closest(x)
+            q, e = float(d[0]) - self.rho, en[0]
+        else:
+            q, el = ellipsoid_nearest1([xl[t] - c[t] for t in range(n)], self._axes_list())
+            e = np.asarray(el)
+        i = max(range(n), key=w.__getitem__)
+        wi = max(w[i], 1e-300)
+        sl: list = [i]
+        W2, G = [], []
+        for j in range(n):
+            if j == i:
+                continue
+            g = [0.0] * n
+            if not box:
+                u = w[j] / wi
+                g[j], g[i] = 1.0 / wi / S[j], -w[j] / wi**2 / S[i]
+            elif w[j] > 0:
+                den = w[j] ** 2 + wi**2
+                u = y[j] + L * math.atan2(w[j], wi)
+                g[j], g[i] = L * wi / den, -L * w[j] / den
+            else:
+                u, g[j] = y[j], 1.0
+            b, cl = br[j], cells[j]
+            u = min(max(u, b[0]), b[2])
+            k = 1 if u >= b[1] else 0
+            h = (b[k + 1] - b[k]) / cl[k]
+            loc = (u - b[k]) / h
+            j0 = min(max(math.floor(loc) - 1, 0), cl[k] - 3)
+            wt, dwt = _weights1(loc - j0 - 1)
+            start = j0 + (cl[0] if k else 0)
+            sl.append(slice(start, start + 4))
+            W2.append(np.array([wt, [v / h for v in dwt]]))
+            G.append(g)
+        s, ds_dq = _qmap1(q, 0.0, self.delta, self.kappa1)
+        nq = F1.shape[-1]
+        us = s * (nq - 1)
+        iq = min(max(math.floor(us) - 1, 0), nq - 4)
+        wq, dwq = _weights1(us - iq - 1)
+        W2.append(np.array([wq, [v * (nq - 1) for v in dwq]]))
+        R = np.einsum(f"{abc},{','.join(ch + ch.upper() for ch in abc)}->{abc.upper()}",
+                      F1[tuple(sl) + (slice(iq, iq + 4),)], *[m.T for m in W2]).ravel()
+        v1 = float(R[0])
+        der = [float(R[1 << (n - 1 - t)]) for t in range(n)]  # one derivative per axis
+        grad = (der[-1] * ds_dq) * e
+        for t in range(n - 1):
+            grad += der[t] * np.asarray(G[t]) * np.asarray(sg)
+        gn = float(np.sqrt(grad @ grad))
+        Qn = (-grad / gn if gn > 1e-12 else e)[None]
+        if q <= self.delta_d:
+            v2 = 1.0
+        elif q >= self.delta:
+            v2 = 0.0
+        else:
+            s2 = _qmap1(q, self.delta_d, self.delta, self.kappa2)[0]
+            nq2 = F2.shape[-1]
+            us2 = s2 * (nq2 - 1)
+            iq2 = min(max(math.floor(us2) - 1, 0), nq2 - 4)
+            ws = [m[0] for m in W2[:-1]] + [np.array(_weights1(us2 - iq2 - 1)[0])]
+            blk2 = F2[tuple(sl) + (slice(iq2, iq2 + 4),)]
+            v2 = float(np.einsum(f"{abc}," + ",".join(abc) + "->", blk2, *ws))
+            v2 = min(max(v2, 0.0), 1.0)
+        qa = np.array([q])
+        qt, chi, eta = self._lac_eval(x, Qn, qa)
+        return FieldSample(qa, Qn, np.array([v2]), np.array([min(max(2.0 * v1 / C_V1N, 0.0),
+                                                                 1.0)]), qt, chi, eta)
+
+    def sample(self, x) -> FieldSample:
+        x = self._pts(x)
+        if len(x) == 1:
+            return self._sample1(x)
+        q, e, face, u, cols, v1, grad = self._eval(x)
+        g = np.linalg.norm(grad, axis=1)
+        Qn = np.where((g > 1e-12)[:, None], -grad / np.maximum(g, 1e-300)[:, None], e)
+        s2 = _qmap(q, self.delta_d, self.delta, self.kappa2)[0]
+        v2 = _interp(self.F2, self.chart, face, u, cols, s2, deriv=False)[0]
+        v2 = np.where(q <= self.delta_d, 1.0, np.where(q >= self.delta, 0.0,
+                                                       np.clip(v2, 0.0, 1.0)))
+        v2t = np.clip(2.0 * v1 / C_V1N, 0.0, 1.0)
+        qt, chi, eta = self._lac_eval(x, Qn, q)
+        return FieldSample(q, Qn, v2, v2t, qt, chi, eta)
+
+
+def patch_count(region: Region, delta: float, rho: float) -> int:
+    """BEM patches of the outer level surface (the largest) that :func:`build_nd_field` uses."""
+    n = region.dim
+    if isinstance(region, Box):
+        counts, _ = rounded_box_counts(np.asarray(region.lower, float),
+                                       np.asarray(region.upper, float), rho + delta,
+                                       MESH_H * delta, MESH_ARC)
+        return int(sum(2 * np.prod(np.delete(counts, k)) for k in range(n)))
+    return 2 * n * MESH_CELLS ** (n - 1)
+
+
+def _chart_and_maps(region: Region, delta: float, rho: float):
+    """Orthant chart, level-surface factory ``surf(q) -> Boundary`` and curvature radius."""
+    n = region.dim
+    if isinstance(region, Box):
+        lo, hi = np.asarray(region.lower, float), np.asarray(region.upper, float)
+        c = 0.5 * (lo + hi)
+        L = rho + 0.5 * delta
+        a = L * np.pi / 4
+        breaks = np.stack([c, hi, hi + a], axis=1)
+        ch = OrthantChart("box", c, lo, hi, rho, L, np.ones(n), region, breaks,
+                          np.tile([TABLE_FLAT, TABLE_ARC], (n, 1)))
+
+        def surf(q: float):
+            counts, b = rounded_box_counts(lo, hi, rho + q, MESH_H * delta, MESH_ARC)
+            return _patches_boundary(n, counts, RoundedBoxMap(lo, hi, rho + q, b),
+                                     RoundedBoxLevel(lo, hi, rho + q))
+        return ch, surf, rho
+    if isinstance(region, Ellipsoid):
+        c, ax = np.asarray(region.center, float), np.asarray(region.semi_axes, float)
+        breaks = np.tile([0.0, 0.5, 1.0], (n, 1))
+        ch = OrthantChart("ray", c, c - ax, c + ax, 0.0, 1.0, ax + rho + 0.5 * delta, region,
+                          breaks, np.tile([TABLE_FLAT, TABLE_FLAT], (n, 1)))
+
+        def surf(q: float):
+            return _patches_boundary(n, np.full(n, MESH_CELLS), ParallelEllipsoidMap(c, ax, q),
+                                     ParallelEllipsoidLevel(c, ax, q))
+        return ch, surf, float(np.min(ax) ** 2 / np.max(ax))
+    raise TypeError(f"no N-D BEM chart for {type(region).__name__}")  # pragma: no cover
+
+
+def _table(sol, ch: OrthantChart, levels: np.ndarray, v_first: float) -> np.ndarray:
+    """``F`` (N, nmax^(N-1), nq): the BEM solution at the chart nodes (zero padded); the end
+    levels get the Dirichlet values exactly."""
+    n = ch.dim
+    nmax = int(ch.sizes.max())
+    nq = len(levels)
+    out = np.zeros((n, nmax ** (n - 1), nq))
+    out[..., 0], out[..., -1] = v_first, 0.0
+    pts, where = [], []
+    for i in range(n):
+        cols = [j for j in range(n) if j != i]
+        grids = np.meshgrid(*[ch.nodes(j) for j in cols], indexing="ij")
+        u = np.stack([g.ravel() for g in grids], axis=1)
+        full = np.ravel_multi_index(
+            tuple(np.stack(np.meshgrid(*[np.arange(ch.sizes[j]) for j in cols],
+                                       indexing="ij"), axis=0).reshape(n - 1, -1)),
+            (nmax,) * (n - 1))
+        for kq in range(1, nq - 1):
+            pts.append(ch.points(i, u, float(levels[kq])))
+            where.append((i, full, kq))
+    x = np.concatenate(pts)
+    scale = float(np.max(np.abs(x - ch.c))) + 1e-300
+    keys = np.round((x - ch.c) / scale * 1e9).astype(np.int64)
+    _, first, inv = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    vals = sol.represent(x[first], gradient=False)[0][inv.ravel()]  # nodes inside the band
+    pos = 0
+    for i, full, kq in where:
+        out[i, full, kq] = vals[pos: pos + len(full)]
+        pos += len(full)
+    return out
+
+
+def build_nd_field(region: Region, delta: float, delta_d: float, rho: float,
+                   key: tuple = ()) -> NdSpatialBandField:
+    """Solve ``V1n``, ``V2n`` by BEM on the level surfaces and tabulate them (two solves).
+
+    Args:
+        region: an N-D (N >= 4) :class:`Box` or :class:`Ellipsoid` (axis-aligned).
+        delta, delta_d: band and full-strength sub-band widths [field units].
+        rho: inflation of the obstacle that defines Gamma (> 0 for boxes).
+
+    Raises:
+        BemError: the tabulated ``V1n`` does not decrease off Gamma at some node.
+    """
+    t0 = time.perf_counter()
+    ch, surf, kappa = _chart_and_maps(region, delta, rho)
+    kappa += GRADING * delta
+    g0, gdd, gd = surf(0.0), surf(delta_d), surf(delta)
+    sol1 = bem.solve(bem.Domain(outer=gd, holes=[g0]), dirichlet={"outer": 0.0, "holes": C_V1N})
+    sol2 = bem.solve(bem.Domain(outer=gd, holes=[gdd]), dirichlet={"outer": 0.0, "holes": 1.0})
+    t1 = time.perf_counter()
+    kappa2 = kappa + delta_d
+    F1 = _table(sol1, ch, _qlevels(NQ, 0.0, delta, kappa), C_V1N)
+    F2 = _table(sol2, ch, _qlevels(NQ2, delta_d, delta, kappa2), 1.0)
+    steps = np.diff(F1, axis=-1)
+    live = np.any(F1[..., 1:-1] != 0, axis=-1)  # padded entries are all zero
+    worst = float(np.max(steps[live])) if np.any(live) else -1.0
+    if not worst < 0:
+        raise BemError(
+            f"obstacle '{region.name}': the N-D BEM field V1n does not decrease across the "
+            f"band at every table node (step {worst:.3g}): widen the band, or set [steering] "
+            "fields = \"distance\"")
+    diag = {
+        "fields": f"harmonic (BEM, {region.dim}-D)",
+        "unknowns": (sol1.diagnostics.unknowns, sol2.diagnostics.unknowns),
+        "table": tuple(F1.shape), "table_values": int(F1.size + F2.size), "bem_solves": 2,
+        "worst_step": worst, "solve_seconds": t1 - t0,
+        "table_seconds": time.perf_counter() - t1,
+    }
+    return NdSpatialBandField(region, delta, delta_d, rho, ch, F1, F2, kappa, kappa2, sol1,
+                              sol2, diagnostics=diag, key=key)
