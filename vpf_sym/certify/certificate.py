@@ -108,7 +108,9 @@ class Certificate:
     Attributes:
         scenario: scenario name.
         gains: per obstacle, the gains checked (``alpha1``, ``c_qdot``, ``alpha2``, ``v_sat``,
-            ``d_c``), ready for the controller (``steering.gains = "certified"``).
+            ``d_c``, and ``alpha1_eps`` when they select the pointwise ``alpha1'`` of MATH.md
+            §4, whose cap is then ``alpha1``), ready for the controller
+            (``steering.gains = "certified"``).
         bounds: per obstacle, per quantity, the :class:`Bound`.
         conditions: every :class:`Condition` checked.
         declared_speed: per obstacle, the declared speed bound ``v_bar`` [field units/s] (an

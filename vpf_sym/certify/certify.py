@@ -7,13 +7,19 @@ interval branch-and-bound; only the last is rigorous, "certified" means that one
 - ``s = sup (-phi_n)_+`` and ``m_min = inf m``; the LAC coupling ``k = sup |P_n Lambda^-1 e_n|``;
 - 2-D field spaces: ``sup |f_t|`` and ``inf B`` on ``Gamma`` (MATH.md [10]-[12]).
 
-Gains, with ``(1 + margin)`` on each bound ([8a], [8b], [12]; ``a(q_n) = 1``):
-``alpha2 = (1+margin) sup|f_t| / inf B / V2t*`` (``V2t*``: the smallest ``V2t`` at the normal
-balance level ``q_n*`` of ``alpha1'``, MATH.md §6 numerical certificate, floored at 0.05),
-``alpha1' = (1+margin) (s + alpha2 k) / m_min``, ``C_qdot = (1+margin) v_bar_n / (delta_d m_min)``.
-If the scenario gives explicit gains, those are checked instead. The BLAC sign condition
-``inf_Gamma (alpha2 B - |f_t|) > 0`` (``Xi_dot < 0`` off ``xi_r``) is checked by its own rigorous
-bound. The declared speeds are assumptions: a closed-loop simulation with the checked gains
+Gains, with ``(1 + margin)`` on each bound ([8a], [8b], [12]; ``a(q_n) = 1``): the pointwise
+``alpha1'(q, dq) = min(alpha1, (-phi_n)_+ / m + eps)`` (MATH.md §4 alternative,
+:mod:`~vpf_sym.control._pointwise`; ``eps``: :func:`~vpf_sym.certify.blac.pointwise_eps`) with
+the cap ``alpha1 = (1+margin) (s + alpha2 k) / m_min`` ([8a]: the cap never binds on the
+declared set, so (13a) holds there), ``C_qdot = (1+margin) v_bar_n / (delta_d m_min)``,
+``alpha2`` = the larger of ``(1+margin) sup|f_t| / inf B`` ([12], rigorous) and what the
+controller's LAC needs at the rest levels of that law (:mod:`~vpf_sym.certify.blac`, the rule
+of :func:`vpf_sym.control.gains.lac_gain`; no floor on ``V2t``). If the scenario gives explicit
+gains, those are checked instead (uniform ``alpha1'`` unless they carry ``alpha1_eps``). BLAC
+conditions (:func:`~vpf_sym.certify.blac.lac_conditions`): [11] ``inf_Gamma (alpha2 B - |f_t|) >
+0`` and the force form [12F], rigorous; [11r] ``Xi_dot < 0`` at the rest levels with the built
+LAC, sampled; [GT] no rest point where the LAC is off (``Gamma_T``), rigorous (2-D task space).
+The declared speeds are assumptions: a closed-loop simulation with the checked gains
 measures the largest field speed in the band, and the certificate is VOID if it exceeds
 ``v_bar``. A default (not user-declared) speed that is exceeded is refined to 1.25 x the speed
 seen and the certificate redone (at most twice), with a note.
@@ -27,11 +33,13 @@ import time
 import casadi as ca
 import numpy as np
 
+from vpf_sym.certify import blac as _blac
 from vpf_sym.certify.bnb import maximize
 from vpf_sym.certify.certificate import Bound, Certificate, Condition
 from vpf_sym.certify.conditions import ObstacleConditions, build_conditions
 from vpf_sym.certify.estimate import optimize_sup, sample_sup
-from vpf_sym.certify.solve_form import SolveFormFunction
+from vpf_sym.certify.sx_interval import IntervalFunction
+from vpf_sym.control._pointwise import EPS_KEY
 from vpf_sym.exceptions import CertificationError
 
 __all__ = ["certify", "declared_speed"]
@@ -40,14 +48,14 @@ N_SAMPLES = 2048  # Sobol points per root box
 N_STARTS = 2  # IPOPT starts per root box
 
 
-def _three_ways(f: ca.Function | SolveFormFunction, lo: np.ndarray, hi: np.ndarray, sense: str,
+def _three_ways(f: ca.Function | IntervalFunction, lo: np.ndarray, hi: np.ndarray, sense: str,
                 quantity: str, state, *, rel_gap: float, max_time: float, progress, seed: int = 0,
                 abs_gap: float = 0.0) -> Bound:
     """Bound ``f`` (scalar of one vector) over the union of root boxes, three ways."""
     t0 = time.perf_counter()
     sign = 1.0 if sense == "max" else -1.0
-    g: ca.Function | SolveFormFunction
-    if isinstance(f, SolveFormFunction):  # interval inverse inertia (joint space)
+    g: ca.Function | IntervalFunction
+    if isinstance(f, IntervalFunction):  # an enclosure object (joint space: D^-1 forms)
         g = f if sense == "max" else f.negated()
         gf = g.function
     else:
@@ -140,8 +148,14 @@ def _bounds(oc: ObstacleConditions, opts) -> dict[str, Bound]:
     phi, m, coup, ft, B = [], [], [], [], []
     for cell in oc.cells:
         z_state, y_state = _state_fns(oc, cell)
-        zl, zh = oc.z_roots(cell)
-        phi.append(_three_ways(cell.neg_phi, zl, zh, "max", "sup (-phi_n)_+", z_state, **opts))
+        vsup = getattr(cell.neg_phi, "velocity_sup", None)
+        if vsup is not None:  # joint space: the velocity ball in closed form (velocity_sup.py)
+            yl, yh = cell.roots(oc.delta_d)
+            phi.append(_three_ways(vsup, yl, yh, "max", "sup (-phi_n)_+", vsup.state, **opts))
+        else:
+            zl, zh = oc.z_roots(cell)
+            phi.append(_three_ways(cell.neg_phi, zl, zh, "max", "sup (-phi_n)_+", z_state,
+                                   **opts))
         yl, yh = cell.roots(oc.delta_d)
         m.append(_three_ways(cell.m, yl, yh, "min", "inf m", y_state, **tight))
     m_scale = max(abs(b.optimized) for b in m if np.isfinite(b.optimized))
@@ -183,40 +197,6 @@ def _mu_bound(oc: ObstacleConditions, alpha2: float, opts) -> Bound:
         parts.append(_three_ways(mu, gl, gh, "min", "inf (alpha2 B - abs(f_t)) on Gamma", y_state,
                                  **dict(opts, rel_gap=opts["rel_gap"] / 5)))
     return _merge(parts)
-
-
-def _rest_level_v2t(obstacle, oc: ObstacleConditions, alpha1: float, n: int = 64) -> float:
-    """Smallest ``V2t`` at the normal rest level over points of ``Gamma`` with inward drift.
-
-    Sampled (the fields are numerical BEM solutions): for points of ``Gamma`` where
-    ``phi_0 = e_n^T f_x(q, 0) < 0``, the rest level on the normal ray is where
-    ``V2n = min(1, -phi_0 / (alpha1' m))``; ``V2t`` is read there, floored at 0.05.
-
-    The floor is a known limitation: without it ``alpha2`` grows to ~1e3 on paper-fig7 (``V2t``
-    ~ 6e-4 at the rest level of the certified ``alpha1'``), which makes the closed loop stiff; with
-    it the certified gains keep the arm off ``Gamma`` but may leave it resting where the LAC is
-    too weak to slide it (issue 5 note).
-    """
-    from vpf_sym.control.bands import band_field
-
-    fld = band_field(obstacle, oc.dim)
-    rng = np.random.default_rng(0)
-    s = np.linspace(oc.delta_d, oc.delta, 24)
-    worst = 1.0
-    for cell in oc.cells:
-        lo, hi = cell.roots(0.0)
-        k = rng.integers(0, lo.shape[0], n)
-        y = lo[k] + rng.random((n, lo.shape[1])) * (hi[k] - lo[k])
-        x = np.asarray(cell.x(y.T)).T
-        phi0 = np.asarray(cell.rest_phi(y.T)).ravel()
-        m = np.asarray(cell.m(y.T)).ravel()
-        e = fld.region.normal(x)
-        for i in np.flatnonzero(phi0 < 0):
-            v2n_star = min(1.0, -phi0[i] / (alpha1 * m[i]))
-            ray = fld.sample(x[i] + s[:, None] * e[i][None, :])
-            j = int(np.clip(np.searchsorted(-ray.V2n, -v2n_star), 0, len(s) - 1))
-            worst = min(worst, max(float(ray.V2t[j]), 0.05))
-    return worst
 
 
 def _condition(name, obstacle, required, value, detail, strict=False) -> Condition:
@@ -286,6 +266,7 @@ def certify(scenario, margin: float | None = None, *, rel_gap: float = 0.1,
     if not (np.isfinite(vbar_n) and vbar_n > 0):
         raise CertificationError(f"[certify] max_normal_speed must be finite and > 0, got {vbar_n}")
     gains, bounds, conds, declared, ocs = {}, {}, [], {}, {}
+    blac_notes: list[str] = []
     for o in scenario.obstacles:
         name = o.name or o.shape
         oc = build_conditions(scenario, robot, o, v_bar)
@@ -304,48 +285,59 @@ def certify(scenario, margin: float | None = None, *, rel_gap: float = 0.1,
             if not b["B"].rigorous > 0:
                 raise CertificationError(f"obstacle '{name}': inf B <= 0 on Gamma")
             a2_req = b["f_t"].rigorous / b["B"].rigorous
+        pointwise = not explicit or EPS_KEY in explicit
+        eps = float(explicit.get(EPS_KEY, _blac.pointwise_eps(oc))) if pointwise else None
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cq_req = float(vbar_n / (oc.delta_d * m_min)) if m_min > 0 else np.inf
+        # gains stay finite when a bound is not (the conditions then FAIL on the rigorous
+        # values): the best values found stand in, so the closed loop can still be simulated
+        sg = s if np.isfinite(s) else max(b["phi"].optimized, b["phi"].sampled, 0.0)
+        kg = k if np.isfinite(k) else max(b["coupling"].optimized, b["coupling"].sampled, 0.0)
+        mg = m_min if m_min > 0 else min(b["m"].optimized, b["m"].sampled)
+
+        def assemble(alpha2, s=sg, k=kg, m_min=mg, eps=eps, delta_d=oc.delta_d) -> dict:
+            a1 = (s + alpha2 * k) / m_min
+            g = {"alpha1": float(explicit.get("alpha1", (1 + margin) * a1)),
+                 "c_qdot": float(explicit.get("c_qdot", (1 + margin) * vbar_n
+                                              / (delta_d * m_min))),
+                 "alpha2": float(alpha2),
+                 "v_sat": float(explicit.get("v_sat", 2.0 * max(v_bar, vbar_n)))}
+            g["d_c"] = float(explicit.get("d_c", g["c_qdot"]))
+            if eps is not None:
+                g[EPS_KEY] = eps
+            return g
+
         alpha2 = float(explicit.get("alpha2", (1 + margin) * a2_req)) if lac else 0.0
-        v2t = 1.0
-        if lac and "alpha2" not in explicit and a2_req > 0:
-            # the motion rests where phi_n(q, 0) + alpha1' V2n m = 0, where the LAC acts with
-            # V2t < 1: scale alpha2 by the smallest V2t there (sampled field, MATH.md §6)
-            a1_guess = (1 + margin) * (s + alpha2 * k) / m_min if m_min > 0 else np.inf
-            v2t = _rest_level_v2t(o, oc, float(explicit.get("alpha1", a1_guess)))
-            alpha2 /= v2t
+        info: dict = {}
+        if lac:
+            alpha2, info = _blac.size_alpha2(scenario, robot, o, assemble, alpha2, margin,
+                                             fixed="alpha2" in explicit)
+        g = assemble(alpha2)
         with np.errstate(divide="ignore", invalid="ignore"):
             a1_req = float(np.divide(s + alpha2 * k, m_min)) if m_min > 0 else np.inf
-            cq_req = float(vbar_n / (oc.delta_d * m_min)) if m_min > 0 else np.inf
-        g = {"alpha1": float(explicit.get("alpha1", (1 + margin) * a1_req)),
-             "c_qdot": float(explicit.get("c_qdot", (1 + margin) * cq_req)),
-             "alpha2": alpha2,
-             "v_sat": float(explicit.get("v_sat", 2.0 * max(v_bar, vbar_n)))}
-        g["d_c"] = float(explicit.get("d_c", g["c_qdot"]))
         gains[name] = g
         declared[name] = {"v_bar": v_bar, "v_bar_n": vbar_n, "source": source}
+        law = (f"pointwise alpha1' = min(alpha1, (-phi_n)_+/m + {eps:.3g}): the cap never binds "
+               "on the declared set, so (13a) holds there; " if eps is not None else "")
         conds.append(_condition(
             "[8a] alpha1' >= (sup(-phi_n)_+ + alpha2 k) / inf m", name, a1_req,
-            g["alpha1"], f"sup(-phi_n)_+ <= {s:.6g}, inf m >= {m_min:.6g}, coupling <= {k:.3g}"))
+            g["alpha1"], f"{law}sup(-phi_n)_+ <= {s:.6g}, inf m >= {m_min:.6g}, coupling <= "
+            f"{k:.3g}"))
         conds.append(_condition(
             "[8b] C_qdot > v_bar_n / (delta_d a_min inf m)", name, cq_req, g["c_qdot"],
             f"v_bar_n = {vbar_n:.6g}, delta_d = {oc.delta_d:.6g}, a_min = 1", strict=True))
         conds.append(_condition("alpha1'' linear up to the declared speed: v_sat >= v_bar_n",
                                 name, vbar_n, g["v_sat"], "saturation of the brake",))
-        if lac and "f_t" in b:
-            conds.append(_condition(
-                "[12] alpha2 > sup abs(f_t) / inf B on Gamma", name, a2_req, alpha2,
-                f"sup|f_t| <= {b['f_t'].rigorous:.6g}, inf B >= {b['B'].rigorous:.6g}; "
-                f"alpha2 divided by V2t = {v2t:.3g} at the rest level q_n* (sampled, floor 0.05)",
-                strict=True))
-            mu = _mu_bound(oc, alpha2, opts)
-            b["mu"] = mu
-            conds.append(_condition(
-                "[11] Xi_dot < 0 on Gamma off xi_r: inf (alpha2 B - abs(f_t)) > 0", name, 0.0,
-                mu.rigorous, "rigorous inf over all of Gamma (covers Gamma_0 minus any ball)",
-                strict=True))
+        if info:
+            lac_conds, lac_notes = _blac.lac_conditions(scenario, robot, oc, b, g, info,
+                                                        a2_req, opts)
+            conds.extend(lac_conds)
+            blac_notes.extend(lac_notes)
         bounds[name] = b
     notes = [f"{o}: {b.quantity}: branch-and-bound stopped by its limit before the gap "
              f"{rel_gap:g} (bound still valid{'' if np.isfinite(b.rigorous) else ', but infinite'})"
              for o, bs in bounds.items() for b in bs.values() if not b.converged]
+    notes.extend(blac_notes)
     cert = Certificate(scenario.name, gains, bounds, conds, declared, None, margin,
                        time.perf_counter() - t0, notes)
     if simulate_check:

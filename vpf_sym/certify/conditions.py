@@ -23,10 +23,11 @@ image of boxes of parameters ``y = (t, ...)`` with ``q_n = t`` in ``[0, delta_d]
 - a ball: ``x = c + (R + t) w / |w|``, ``w`` on the faces of ``[-1, 1]^N``.
 
 No constraint is left, so branch-and-bound never meets boxes that straddle the band's edge.
-In joint space every term with ``D^-1`` is a
-:class:`~vpf_sym.certify.solve_form.SolveFormFunction`: ``D^-1`` is enclosed by an interval
-inverse over each box, not by the symbolic LU of ``ca.solve`` (whose interval pivots contain 0
-for the 6x6 inertia of the ur5, which made every bound infinite).
+In joint space every term with ``D^-1`` is a residual form of :mod:`~vpf_sym.certify.quadform`
+(Rayleigh lower bound of ``m``, centre-preconditioned remainders; ``-phi_n`` also in closed form
+over the velocity ball, :mod:`~vpf_sym.certify.velocity_sup`), not the symbolic LU of
+``ca.solve`` (whose interval pivots contain 0 for the 6x6 inertia of the ur5, which made every
+bound infinite).
 Task space needs ``q`` from ``x``: a closed-form inverse kinematics (the polar arm:
 ``theta = atan2(x_2, x_1)``, ``r = |x|``); other task-space robots are refused.
 
@@ -47,13 +48,14 @@ import numpy as np
 
 from vpf_sym.certify.sets import BallParametrization, ball_parametrization
 from vpf_sym.certify.solve_form import SolveFormFunction
+from vpf_sym.certify.sx_interval import IntervalFunction
 from vpf_sym.exceptions import CertificationError
 
 __all__ = ["Cell", "ObstacleConditions", "build_conditions"]
 
 # A scalar condition: an SX Function, or (joint space) a D^-1 form with its own enclosures;
 # both are called like a casadi.Function for float values.
-Scalar = ca.Function | SolveFormFunction
+Scalar = ca.Function | IntervalFunction
 
 
 @dataclass(frozen=True)
@@ -64,12 +66,17 @@ class Cell:
         name: e.g. "face +y", "corner -x, +y", "ball".
         y_lower, y_upper: (k, ny) root boxes of ``y``; ``y[0] = t = q_n`` in ``[0, delta_d]``.
         neg_phi: ``z = (y, p) -> -phi_n`` (``p``: velocity-ball parameters). In joint space
-            the scalar conditions are :class:`SolveFormFunction` (interval inverse inertia).
+            a :class:`SolveFormFunction` whose ``velocity_sup`` is its sup over the ball as a
+            function of ``y``; the other joint-space conditions are residual forms.
         m: ``y -> m``; q: ``y -> q``; x: ``y -> x``.
         coupling: ``y -> |P_n Lambda^-1 e_n|^2`` (squared: smooth where it vanishes, as for a
             point mass); its root bounds the normal acceleration per unit tangential force.
         blac_B, blac_ft: ``y -> B``, ``y -> f_t`` (2-D field space only, else None).
         rest_phi: ``y -> e_n^T f_x(q, 0)`` (normal drift at rest).
+        blac_force: ``y -> tau^T J^-T (u_g(q, 0) - g)`` (2-D only): the tangential
+            generalised force of the PD at rest, for the force form of the energy argument
+            (MATH.md §6); blac_lmax: ``y -> lambda_max(Lambda)`` (2-D only), for the
+            conservative form of [12].
     """
 
     name: str
@@ -83,6 +90,8 @@ class Cell:
     blac_B: Scalar | None
     blac_ft: Scalar | None
     rest_phi: Scalar
+    blac_force: Scalar | None = None
+    blac_lmax: Scalar | None = None
 
     def roots(self, t_max: float) -> tuple[np.ndarray, np.ndarray]:
         """Root boxes of ``y`` with ``t`` in ``[0, t_max]`` (``t_max = 0``: ``Gamma`` itself)."""
@@ -212,30 +221,51 @@ def _inverse_kinematics(robot, sym, x: ca.SX, dim: int) -> ca.SX:
     )
 
 
-def _joint_cell(label, y, z, x, e_n, H, v, D, force, force0, ylo, yhi, Dq) -> Cell:
-    """A joint-space cell (``q = x``, ``Lambda^-1 = D^-1``): every ``D^-1`` term is a
-    :class:`~vpf_sym.certify.solve_form.SolveFormFunction` (interval inverse, not symbolic
-    pivots, whose interval enclosures blow up for 6 joints)."""
+def _joint_cell(label, y, z, x, e_n, H, v, D, force, force0, ylo, yhi, Dq,
+                velocity=None) -> Cell:
+    """A joint-space cell (``q = x``, ``Lambda^-1 = D^-1``): every ``D^-1`` term of ``y`` is a
+    residual form of :mod:`~vpf_sym.certify.quadform` (no inverse in the bounded expression;
+    symbolic pivots blow up for 6 joints). ``neg_phi`` of ``z`` keeps the interval-inverse
+    :class:`~vpf_sym.certify.solve_form.SolveFormFunction`; with ``velocity = (kd, c(q, v),
+    v_bar)`` it also carries ``velocity_sup``, its sup over the velocity ball as a function of
+    ``y`` (:mod:`~vpf_sym.certify.velocity_sup`), which the certifier bounds instead."""
+    from vpf_sym.certify.quadform import BilinearForm, NormForm, RayleighForm
+    from vpf_sym.certify.velocity_sup import VelocityBallSup
+
     n = D.shape[0]
     M = ca.SX.sym("Minv", n, n)
-    le = M @ e_n
     blac_B = blac_ft = None
     if n == 2:
         tau = ca.vertcat(-e_n[1], e_n[0])
-        blac_B = SolveFormFunction(y, D, M, ca.bilin(M, tau, tau), "B", Dq=Dq)
-        blac_ft = SolveFormFunction(y, D, M, ca.dot(tau, M @ force0), "f_t", Dq=Dq)
+        blac_B = RayleighForm(y, D, tau, "B", Dq=Dq)
+        blac_ft = BilinearForm(y, D, tau, force0, "f_t", Dq=Dq)
+    neg_phi = SolveFormFunction(z, D, M, -(ca.dot(e_n, M @ force) + ca.bilin(H, v, v)),
+                                "neg_phi", Dq=Dq)
+    if velocity is not None:
+        kd, coriolis, v_bar = velocity
+        neg_phi.velocity_sup = VelocityBallSup(y, x, e_n, D, force0, kd, coriolis, H, v_bar,
+                                               Dq=Dq)
     return Cell(
         name=label, y_lower=ylo, y_upper=yhi,
-        neg_phi=SolveFormFunction(z, D, M, -(ca.dot(e_n, M @ force) + ca.bilin(H, v, v)),
-                                  "neg_phi", Dq=Dq),
-        m=SolveFormFunction(y, D, M, ca.bilin(M, e_n, e_n), "m", Dq=Dq),
+        neg_phi=neg_phi,
+        m=RayleighForm(y, D, e_n, "m", Dq=Dq),
         q=ca.Function("q", [y], [x]),
         x=ca.Function("x", [y], [x]),
-        coupling=SolveFormFunction(y, D, M, ca.sumsqr(le - ca.dot(e_n, le) * e_n), "coupling2",
-                                   Dq=Dq),
+        coupling=NormForm(y, D, e_n, ca.SX.eye(n) - e_n @ e_n.T, "coupling2", Dq=Dq),
         blac_B=blac_B, blac_ft=blac_ft,
-        rest_phi=SolveFormFunction(y, D, M, ca.dot(e_n, M @ force0), "phi_rest", Dq=Dq),
+        rest_phi=BilinearForm(y, D, e_n, force0, "phi_rest", Dq=Dq),
+        blac_force=None if n != 2 else ca.Function("F_t", [y], [ca.dot(
+            ca.vertcat(-e_n[1], e_n[0]), force0)]),
+        blac_lmax=None if n != 2 else ca.Function("lmax", [y], [_lambda_max2(D)]),
     )
+
+
+def _lambda_max2(A) -> ca.SX:
+    """Upper bound of the largest eigenvalue of a symmetric 2x2 ``A``:
+    ``tr/2 + sqrt((a - d)^2/4 + b^2 + 1e-24)`` (exceeds it by <= 1e-12; the floor keeps the
+    gradient finite where the eigenvalues coincide, e.g. the point-mass ``Lambda = M I``)."""
+    return 0.5 * (A[0, 0] + A[1, 1]) + ca.sqrt(
+        0.25 * (A[0, 0] - A[1, 1]) ** 2 + A[0, 1] ** 2 + 1e-24)
 
 
 def build_conditions(scenario, robot, obstacle, v_bar: float) -> ObstacleConditions:
@@ -294,7 +324,7 @@ def build_conditions(scenario, robot, obstacle, v_bar: float) -> ObstacleConditi
         if space == "joint":
             qs = ca.SX.sym("qs", nq)
             cells.append(_joint_cell(label, y, z, x, e_n, H, v, D, ug - c - g, ug0 - g, ylo, yhi,
-                                     (qs, sym.D(qs), x)))
+                                     (qs, sym.D(qs), x), velocity=(kd, sym.c, v_bar)))
             continue
         lam_inv = J @ ca.solve(D, J.T)
         f_x = J @ ca.solve(D, ug - c - g)
@@ -306,11 +336,15 @@ def build_conditions(scenario, robot, obstacle, v_bar: float) -> ObstacleConditi
         f_x0 = J @ ca.solve(D, ug0 - g)
         phi = ca.dot(e_n, f_x) + ca.bilin(H, v, v)
         le = lam_inv @ e_n
-        blac_B = blac_ft = None
+        blac_B = blac_ft = blac_force = blac_lmax = None
         if dim == 2:
             tau = ca.vertcat(-e_n[1], e_n[0])
             blac_B = ca.Function("B", [y], [ca.bilin(lam_inv, tau, tau)])
             blac_ft = ca.Function("f_t", [y], [ca.dot(tau, f_x0)])
+            # Lambda = J^-T D J^-1 (J square here): the field-space force of the PD at rest
+            blac_force = ca.Function("F_t", [y], [ca.dot(tau, ca.solve(J.T, ug0 - g))])
+            jinv = ca.solve(J, ca.SX.eye(dim))
+            blac_lmax = ca.Function("lmax", [y], [_lambda_max2(jinv.T @ D @ jinv)])
         cells.append(Cell(
             name=label, y_lower=ylo, y_upper=yhi,
             neg_phi=ca.Function("neg_phi", [z], [-phi]),
@@ -320,6 +354,7 @@ def build_conditions(scenario, robot, obstacle, v_bar: float) -> ObstacleConditi
             coupling=ca.Function("coupling2", [y], [ca.sumsqr(le - ca.dot(e_n, le) * e_n)]),
             blac_B=blac_B, blac_ft=blac_ft,
             rest_phi=ca.Function("phi_rest", [y], [ca.dot(e_n, f_x0)]),
+            blac_force=blac_force, blac_lmax=blac_lmax,
         ))
     return ObstacleConditions(name, delta, delta_d, rho, space, dim, nq, float(v_bar), ball,
                               tuple(cells))

@@ -17,7 +17,8 @@ def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
         "verify-conditions",
         help="certify the BPPC/BLAC gains of a scenario (rigorous interval bounds)",
-        description="Bound the conditions of MATH.md [8a], [8b], [11], [12] three ways "
+        description="Bound the conditions of MATH.md [8a], [8b], [11], [12] (and the BLAC's "
+        "force form [12F], rest-level check [11r], switch-off region [GT]) three ways "
         "(sampling, IPOPT, interval branch-and-bound) and check the gains.",
     )
     p.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO,

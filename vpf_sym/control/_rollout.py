@@ -16,11 +16,22 @@ damping of light links (closed-loop poles of 1e2-1e3 1/s) is then unconditionall
 the step is set by the slow PD motion, not by the lightest link; equilibria of the discrete
 map are exactly those of the ODE (``dq = 0``, ``u = c + g``), which is what the partition
 classifies. Anti-damping (outward ``|v_n|``) is explicit: it saturates at ``v_sat``.
+
+Pointwise ``alpha1'`` (gains with ``alpha1_eps``, :mod:`~vpf_sym.control._pointwise`): the
+rollout uses its rest value ``min(alpha1, (-e_n^T f_x(q, 0))_+ / m_Q + eps)`` and the
+inward-only brake. At ``dq = 0`` this is exactly the controller's law, so the equilibria the
+partition classifies are the controller's; only the transients between them differ (the
+velocity terms of the law would make the explicit step unstable for light links).
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from vpf_sym.control._pointwise import EPS_KEY
+
+DIVERGED = 3  # stop code: the explicit part of the step blew up (the row is frozen)
+BLOWUP = 1e3  # [rad/s or m/s]: a joint speed this large is the integrator, not the arm
 
 
 class BatchDynamics:
@@ -71,12 +82,33 @@ def ppc_force(field, gains: dict, smp, V: np.ndarray) -> tuple[np.ndarray, np.nd
     Qn = smp.Qn
     vn = np.sum(Qn * V, axis=1)
     inside = smp.q < field.delta
-    a1 = gains["alpha1"] + gains["c_qdot"] * np.minimum(np.abs(vn), gains["v_sat"])
+    vb = np.maximum(-vn, 0.0) if gains.get(EPS_KEY) is not None else np.abs(vn)
+    a1 = gains["alpha1"] + gains["c_qdot"] * np.minimum(vb, gains["v_sat"])
     F = np.where(inside, a1 * smp.V2n, 0.0)[:, None] * Qn
     damp = np.where(inside & (vn < 0) & (-vn < gains["v_sat"]),
                     gains["c_qdot"] * smp.V2n, 0.0)
     dF = -damp[:, None, None] * Qn[:, :, None] * Qn[:, None, :]
     return F, dF
+
+
+def _rest_alpha1(field, gains: dict, dyn: BatchDynamics, Q, X, J, U0, Qn) -> np.ndarray:
+    """Pointwise ``alpha1'`` at rest (k,): ``min(alpha1, (-e_n^T f_x0)_+ / m_Q + eps)`` with
+    ``f_x0 = J D^-1 (u_g(q, 0) - g)``, ``m_Q = e_n^T J D^-1 J^T Q_n`` (MATH.md [7], [18])."""
+    Dinv_u = np.linalg.solve(dyn.mass(Q), (U0 - dyn.gravity(Q))[..., None])[..., 0]
+    e = field.region.normal(X)
+    if J is None:
+        f0 = Dinv_u
+        lq = np.linalg.solve(dyn.mass(Q), Qn[..., None])[..., 0]
+    else:
+        f0 = np.einsum("kij,kj->ki", J, Dinv_u)
+        JtQ = np.einsum("kji,kj->ki", J, Qn)
+        lq = np.einsum("kij,kj->ki", J, np.linalg.solve(dyn.mass(Q), JtQ[..., None])[..., 0])
+    phi0 = np.sum(e * f0, axis=1)
+    m_q = np.sum(e * lq, axis=1)
+    cap = float(gains["alpha1"])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a1 = np.maximum(-phi0, 0.0) / m_q + float(gains[EPS_KEY])
+    return np.where(m_q > 0, np.minimum(a1, cap), cap)
 
 
 def rollout(robot, q0: np.ndarray, pd, field, gains: dict, space: str, dim: int, frame,
@@ -91,7 +123,8 @@ def rollout(robot, q0: np.ndarray, pd, field, gains: dict, space: str, dim: int,
             coordinates after each step: 0 = continue, else a final code (rows already
             stopped are ignored).
     Returns:
-        (k,) final codes (0 where the horizon ended first), final ``Q``, ``dQ`` (k, nq).
+        (k,) final codes (0 where the horizon ended first, :data:`DIVERGED` where the step
+        blew up), final ``Q``, ``dQ`` (k, nq).
     """
     Q = np.array(q0, dtype=float)
     k, n = Q.shape
@@ -111,10 +144,14 @@ def rollout(robot, q0: np.ndarray, pd, field, gains: dict, space: str, dim: int,
         act = code == 0
         if step == n_steps or not np.any(act):
             break
-        F, dF = ppc_force(field, gains, smp, V)
-        U = -kp * (Q - target) - kd * dQ
+        U0 = -kp * (Q - target)
         if pd.robot is not None:
-            U = U + dyn.gravity(Q)
+            U0 = U0 + dyn.gravity(Q)
+        g = gains
+        if gains.get(EPS_KEY) is not None:
+            g = dict(gains, alpha1=_rest_alpha1(field, gains, dyn, Q, X, J, U0, smp.Qn))
+        F, dF = ppc_force(field, g, smp, V)
+        U = U0 - kd * dQ
         if J is None:
             U, A = U + F, dF - kd * eye
         else:
@@ -122,6 +159,12 @@ def rollout(robot, q0: np.ndarray, pd, field, gains: dict, space: str, dim: int,
             A = np.einsum("kia,kij,kjb->kab", J, dF, J) - kd * eye
         M = dyn.mass(Q) - dt * A
         ddv = np.linalg.solve(M, dt * (U - dyn.bias(Q, dQ))[..., None])[..., 0]
-        dQ = np.where(act[:, None], dQ + ddv, dQ)
-        Q = np.where(act[:, None], Q + dt * dQ, Q)
+        dQ1 = dQ + ddv
+        Q1 = Q + dt * dQ1
+        with np.errstate(invalid="ignore"):
+            ok = np.isfinite(Q1).all(axis=1) & (np.abs(dQ1).max(axis=1) < BLOWUP)
+        code = np.where(act & ~ok, DIVERGED, code)  # frozen at the last finite state
+        act &= ok
+        dQ = np.where(act[:, None], dQ1, dQ)
+        Q = np.where(act[:, None], Q1, Q)
     return code, Q, dQ

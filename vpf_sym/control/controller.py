@@ -19,6 +19,7 @@ from vpf_sym.control.bands import FIELD_CACHE, band_field
 from vpf_sym.control.check import check_scene, field_point
 from vpf_sym.control.fields import NdLac, RadialBandField, blind_direction
 from vpf_sym.control.gains import (
+    _Dyn,
     default_gains,
     explicit_gains,
     gains_from_certificate,
@@ -64,6 +65,19 @@ class Controller:
         regions = self.regions or tuple(s.field.region for s in self.steering)
         return np.array([r.signed_distance(x)[0] for r in regions], dtype=float)
 
+    def drift(self, q, dq, J=None):
+        """Callable returning ``(f_x (dim,), Lambda^-1 (dim, dim))`` at ``(q, dq)``, computed on
+        first call (MATH.md [3], [18]: the field acceleration without steering; the pointwise
+        ``alpha1'`` needs it inside a band only). ``J``: the field Jacobian, if known."""
+        memo: list = []
+
+        def get():
+            if not memo:
+                dyn = _Dyn(self.robot, self.pd, self.space, self.dim, self.frame)
+                memo.extend(dyn.terms(q, dq, J)[:2])
+            return memo[0], memo[1]
+        return get
+
     def local(self, q, dq) -> np.ndarray:
         """``sum_i u_l,i`` (nq,)."""
         q = np.asarray(q, dtype=float)
@@ -72,15 +86,17 @@ class Controller:
         if not self.steering:
             return u
         if self.space == "joint":
+            drift = self.drift(q, dq)
             for s in self.steering:
-                u += s.force(q, dq)[0]
+                u += s.force(q, dq, drift)[0]
             return u
         x = self.robot.fk(q, self.frame)[: self.dim]  # type: ignore[attr-defined]
         J = self.robot.jacobian(q, self.frame)[: self.dim]  # type: ignore[attr-defined]
         v = J @ dq
+        drift = self.drift(q, dq, J)
         F = np.zeros(self.dim)
         for s in self.steering:
-            F += s.force(x, v)[0]
+            F += s.force(x, v, drift)[0]
         return J.T @ F
 
     def __call__(self, q, dq) -> np.ndarray:
@@ -159,7 +175,7 @@ def _steered(scenario, robot, mode: str) -> Controller:
     out = []
     sense = -1.0 if getattr(scenario.steering, "circulation", "ccw") == "cw" else 1.0
     for o in scenario.obstacles:
-        fld = band_field(o, dim)
+        fld = band_field(o, dim, scenario.steering.fields)
         name = o.name or o.shape
         gains = _gains(scenario, robot, pd, fld, space, dim, frame, name)
         plane = None

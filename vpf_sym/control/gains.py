@@ -1,5 +1,10 @@
 """Steering gains: explicit, "default" (sampled bounds of MATH.md [8a], [8b], [12]), "certified".
 
+"certified" (:func:`gains_from_certificate`) selects the pointwise ``alpha1'`` (gain
+``alpha1_eps``, :mod:`~vpf_sym.control._pointwise`; ``alpha1`` is then its cap), and the
+certifier sizes ``alpha2`` with :func:`rest_states` / :func:`lac_gain` below: one rest-level
+rule for both policies (no floor on ``V2t``).
+
 "default" evaluates the bounds numerically (not rigorously) on samples, with a margin:
 
 * Declared speeds (MATH.md §4: "verified a posteriori by simulation"): ``certify.max_speed``
@@ -31,6 +36,7 @@ from __future__ import annotations
 import numpy as np
 
 from vpf_sym.control._ik import try_inverse_kinematics
+from vpf_sym.control._pointwise import rest_v2n
 from vpf_sym.control.fields import BandField, RadialBandField
 from vpf_sym.exceptions import CertificationError, ScenarioError
 
@@ -39,7 +45,7 @@ __all__ = [
     "gamma_samples", "key_points", "lac_gain", "refine_alpha2", "rest_states",
 ]
 
-GAIN_KEYS = ("alpha1", "c_qdot", "alpha2", "v_sat", "d_c")
+GAIN_KEYS = ("alpha1", "c_qdot", "alpha2", "v_sat", "d_c", "alpha1_eps")
 N_POINTS = 48  # sample points of A_delta_d
 N_VEL = 6  # velocities per point (plus rest)
 SPEED_FACTOR = 1.5  # declared speed bounds = this times the free motion's
@@ -117,15 +123,17 @@ class _Dyn:
             return np.asarray(x, dtype=float)
         return try_inverse_kinematics(self.robot, x, seed, self.dim, self.frame)
 
-    def terms(self, q, dq):
-        """``f_x`` (dim,), ``Lambda^-1`` (dim, dim), ``J`` (dim, nq)."""
+    def terms(self, q, dq, J=None):
+        """``f_x`` (dim,), ``Lambda^-1`` (dim, dim), ``J`` (dim, nq) (MATH.md [3], [18]):
+        ``f = D^-1 (u_g - c - g)`` by ABA; ``Jdot dq`` by central differences along ``dq``.
+        ``J``: the field Jacobian at ``q`` if already known (task space)."""
         r = self.robot
         Dm = r.D(q)
-        ug = self.pd(q, dq)
-        rhs = np.linalg.solve(Dm, ug - r.c(q, dq) - r.g(q))
+        rhs = r.forward_dynamics(q, dq, self.pd(q, dq))
         if self.space == "joint":
             return rhs, np.linalg.inv(Dm), None
-        J = r.jacobian(q, self.frame)[: self.dim]
+        if J is None:
+            J = r.jacobian(q, self.frame)[: self.dim]
         eps = 1e-6
         Jd = (r.jacobian(q + eps * dq, self.frame)[: self.dim]
               - r.jacobian(q - eps * dq, self.frame)[: self.dim]) / (2 * eps)
@@ -307,9 +315,14 @@ def refine_alpha2(gains: dict, field: BandField, scenario, robot, pd, space, dim
     return out
 
 
-def rest_states(field: BandField, dyn: _Dyn, p, n, a1: float, seed_q) -> list:
+def rest_states(field: BandField, dyn: _Dyn, p, n, a1: float, seed_q,
+                eps: float | None = None) -> list:
     """Normal rest states over Gamma samples whose drift points inward (MATH.md §6: the level
-    ``q_n*`` with ``alpha1 V2n m = (-phi_n)_+`` at rest): ``(x*, f_x, Lambda^-1, V2t*)``."""
+    ``q_n*`` with ``alpha1' V2n m = (-phi_n)_+`` at rest): ``(x*, f_x, Lambda^-1, V2t*)``.
+
+    ``eps`` None: uniform ``alpha1' = a1``; else the pointwise law with floor ``eps`` and cap
+    ``a1`` (:func:`~vpf_sym.control._pointwise.rest_v2n`, the one rule the certifier uses too).
+    """
     out = []
     qs = np.linspace(field.delta_d, field.delta, 65)
     for i in range(len(p)):
@@ -322,7 +335,7 @@ def rest_states(field: BandField, dyn: _Dyn, p, n, a1: float, seed_q) -> list:
         phi0 = float(e @ fx)
         if phi0 >= 0:
             continue
-        v2_star = min(1.0, -phi0 / (a1 * float(e @ Li @ e)))
+        v2_star = rest_v2n(phi0, float(e @ Li @ e), a1, eps)
         ray = field.sample(p[i] + qs[:, None] * e[None])
         q_star = float(np.interp(v2_star, ray.V2n[::-1], qs[::-1]))  # V2n decreases along ray
         x = p[i] + q_star * e
@@ -375,7 +388,8 @@ def explicit_gains(values: dict, defaults_fn) -> dict:
     if any(k not in out for k in ("alpha1", "c_qdot", "alpha2", "v_sat")):
         base = defaults_fn()
         for k in GAIN_KEYS:
-            out.setdefault(k, base[k])
+            if k in base:  # "alpha1_eps" is never defaulted: the uniform law unless given
+                out.setdefault(k, base[k])
     out.setdefault("d_c", out["c_qdot"])
     return out
 

@@ -47,6 +47,7 @@ def test_paper_scenario_passes_with_table_and_json(tmp_path, capsys):
     text = capsys.readouterr().out
     assert code == 0, text
     assert "[8a]" in text and "[8b]" in text and "[11]" in text and "PASS" in text
+    assert "[12F]" in text and "[11r]" in text and "[GT]" in text  # BLAC: force form, rest, Gamma_T
     data = json.loads(out.read_text())
     assert data["passed"] and set(data["gains"]["slab"]) >= {"alpha1", "c_qdot", "alpha2"}
 

@@ -6,7 +6,8 @@ with the certified ``alpha1'`` and ``C_qdot`` the gripper never reaches ``Gamma`
 the slab stays above ``rho``). With ``alpha1'`` cut well below its bound, the PD's pull through
 the slab wins on the top face and the gripper crosses ``Gamma``: the bound is not vacuous.
 Mode "spf" (PPC only): the certificate's ``alpha1'`` includes the LAC coupling, so it also
-covers the PPC alone.
+covers the PPC alone. The certified gains select the pointwise ``alpha1'(q, dq) = min(alpha1,
+(-phi_n)_+ / m + eps)`` (MATH.md §4 alternative); the cuts scale its cap ``alpha1``.
 """
 
 from __future__ import annotations
@@ -25,9 +26,15 @@ from vpf_sym.scenario.check import load_robot
 from vpf_sym.sim import simulate
 
 N_ENTRIES = 200
-ENTRY_DURATION = 2.0  # [s]: long enough for the brake to stop the entry (|v_n| / k ~ 0.1 s)
+# [s]: in A_delta_d the inward speed decays at least like exp(-k t), k = C_qdot inf m ~ 7 1/s,
+# so after 1 s the depth still reachable is < v_bar e^-7 / k ~ 1e-4, far below the margin
+# (min clearance - rho ~ 0.02); 2 s gave the same minima to 1e-5 on 20 entries.
+ENTRY_DURATION = 1.0
+RTOL = 1e-6  # integration error ~1e-6 relative: clearances agree with rtol 1e-8 to 1e-5
 CREEP_DURATION = 15.0  # [s]: with alpha1' too small the pull creeps in after the brake
-CUTS = (0.25, 0.0)  # alpha1' multipliers tried (0.5 and 0.25 were measured not to cross)
+# cap multipliers tried: the pointwise law crosses once its cap (x the [8a] bound 6.05) falls
+# below the static pull on the top face (~0.3); 0.25, 0.1 and 0.05 were measured not to cross
+CUTS = (0.05, 0.02)
 SCENARIO = "paper-fig7"
 
 
@@ -60,7 +67,8 @@ def _entries(box, rho, delta_d, v_bar, rng, n, top_only=False):
 
 def _run(sc, robot, ctrl, p, v, duration):
     """Minimum clearance to the slab of each entry (p, v) (field point and velocity)."""
-    base = dc.replace(sc, sim=dc.replace(sc.sim, duration=duration, dt_output=0.01))
+    base = dc.replace(sc, sim=dc.replace(sc.sim, duration=duration, dt_output=0.01, rtol=RTOL,
+                                         atol=1e-2 * RTOL))
     out = []
     for x0, v0 in zip(p, v, strict=True):
         q0 = np.array([np.arctan2(x0[1], x0[0]), np.linalg.norm(x0)])

@@ -145,4 +145,4 @@ def test_certificate_passes_round_trips_and_speed_check_holds(cert):
     seen = cert.speed_check["max_speed_seen"]["slab"]
     assert 0 < seen <= cert.declared_speed["slab"]["v_bar"]
     g = cert.gains["slab"]
-    assert set(g) == {"alpha1", "c_qdot", "alpha2", "v_sat", "d_c"}
+    assert set(g) == {"alpha1", "c_qdot", "alpha2", "v_sat", "d_c", "alpha1_eps"}
