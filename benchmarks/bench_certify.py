@@ -6,8 +6,12 @@ Run: ``python benchmarks/bench_certify.py [--quick] [--no-ur5]``.
    Coriolis term (natural extension + Jacobian), batch of 4096 boxes.
 2. ``certify`` of the paper scenario (polar arm, slab; target <= 30 s): time, boxes explored,
    final gap between the rigorous bound and the best value found (target <= 10 %).
-3. The ``ur5`` joint-space scenario (target <= 10 min): same columns, with a time limit per
-   bound.
+3. The ``ur5`` joint-space scenario ur5-ball (target <= 10 min): same columns, with a time
+   limit per bound (``--ur5-time``, default 200 s; ``inf m`` stops on its gap first). Its
+   ``D^-1`` terms use the residual forms of ``quadform.py`` and ``sup (-phi_n)`` the closed
+   form over the velocity ball of ``velocity_sup.py``.
+
+The machine is shared: the load average is printed with the table (timings scale with it).
 """
 
 from __future__ import annotations
@@ -69,15 +73,19 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="rel gap 0.3, 10 s per bound")
     ap.add_argument("--no-ur5", action="store_true", help="skip the ur5 scenario")
+    ap.add_argument("--no-paper", action="store_true", help="skip the paper scenario")
+    ap.add_argument("--ur5-time", type=float, default=200.0,
+                    help="time limit of each ur5 branch-and-bound [s]")
     args = ap.parse_args()
-    print(f"machine: {_machine()}\n")
+    print(f"machine: {_machine()}; load average {os.getloadavg()[0]:.1f}\n")
     rate = throughput()
     print(f"| interval throughput (centred form + Jacobian, 6 inputs) | {rate:.0f} boxes/s |")
     print("|---|---|\n")
-    cases = [("paper-fig7", 10.0 if args.quick else 60.0, 0.3 if args.quick else 0.1, True)]
+    cases = [] if args.no_paper else [
+        ("paper-fig7", 10.0 if args.quick else 60.0, 0.3 if args.quick else 0.1, True)]
     if not args.no_ur5:
-        cases.append(("ur5-ball", 10.0 if args.quick else 120.0, 0.3 if args.quick else 0.1,
-                      False))
+        cases.append(("ur5-ball", 10.0 if args.quick else args.ur5_time,
+                      0.3 if args.quick else 0.1, True))
     print("| scenario | obstacle | quantity | rigorous | IPOPT | gap | boxes | time [s] "
           "| converged |")
     print("|---|---|---|---|---|---|---|---|---|")
@@ -93,10 +101,13 @@ def main() -> None:
                   f"| {r[7]:.1f} | {'yes' if r[8] else 'no'} |")
         # the coupling vanishes for a point mass: it stops on an absolute gap, not a relative one
         gaps = [r[5] for r in rows if not r[2].startswith("sup norm")]
+        check = cert.speed_check or {}
+        seen = max(check.get("max_speed_seen", {"": float("nan")}).values())
         summary.append(f"| {name} | {wall:.1f} | {'PASS' if cert.passed else 'FAIL'} | "
-                       f"{max(gaps):.1%} |")
-    print("\n| scenario | certify wall time [s] | result | worst relative gap |")
-    print("|---|---|---|---|")
+                       f"{max(gaps):.1%} | {seen:.3g} | {os.getloadavg()[0]:.1f} |")
+    print("\n| scenario | certify wall time [s] | result | worst relative gap "
+          "| max speed in band (sim) | load |")
+    print("|---|---|---|---|---|---|")
     print("\n".join(summary))
 
 

@@ -28,7 +28,6 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-import casadi as ca
 import numpy as np
 
 from vpf_sym._validate import as_vector
@@ -369,9 +368,7 @@ def minimize(f, lower, upper, constraints: Sequence = (), **kwargs) -> BoundResu
     ``bound <= inf f`` and ``best_value`` the smallest value found at a feasible point.
     """
     F = as_interval_function(f)
-    x = ca.SX.sym("x", F.n)
-    neg = IntervalFunction(ca.Function(f"neg_{F.function.name()}", [x], [-F.function(x)]),
-                           continuous=F.centred)
+    neg = F.negated()  # D^-1 forms keep their own enclosures
     r = maximize(neg, lower, upper, constraints, **kwargs)
     return BoundResult(
         sense="min",

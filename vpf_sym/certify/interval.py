@@ -124,7 +124,8 @@ def _down(x: np.ndarray) -> np.ndarray:
     difference stays ``<= R`` (cheaper than ``np.nextafter``, which is ~10x slower). An
     overflowed ``+inf`` becomes the largest float (the exact value may be finite).
     """
-    y = x - (np.abs(x) * _ULP_REL + _TINY)
+    with np.errstate(invalid="ignore"):  # inf - inf: replaced just below
+        y = x - (np.abs(x) * _ULP_REL + _TINY)
     if y.ndim:
         np.copyto(y, _MAX, where=x == np.inf)
     elif x == np.inf:
@@ -135,7 +136,8 @@ def _down(x: np.ndarray) -> np.ndarray:
 def _up(x: np.ndarray) -> np.ndarray:
     """An upper bound of the exact value of a correctly rounded result ``x`` (mirror of
     :func:`_down`)."""
-    y = x + (np.abs(x) * _ULP_REL + _TINY)
+    with np.errstate(invalid="ignore"):
+        y = x + (np.abs(x) * _ULP_REL + _TINY)
     if y.ndim:
         np.copyto(y, -_MAX, where=x == -np.inf)
     elif x == -np.inf:

@@ -152,6 +152,10 @@ class SolveFormFunction(IntervalFunction):
             unless ``G`` or ``D`` uses an operation with jumps.
     """
 
+    # For -phi_n in joint space: its sup over the velocity ball as a function of the band
+    # parameters alone (a VelocityBallSup), set by the conditions; None otherwise.
+    velocity_sup: IntervalFunction | None = None
+
     def __init__(self, z: ca.SX, D: ca.SX, M: ca.SX, G: ca.SX, name: str = "f",
                  sign: float = 1.0, Dq: tuple | None = None):
         if not (D.is_square() and M.shape == D.shape and G.numel() == 1):

@@ -284,6 +284,16 @@ class IntervalFunction:
         """Build from an SX expression ``expr`` of the SX symbol vector ``x``."""
         return cls(ca.Function(name, [x], [expr]), **kwargs)
 
+    def __call__(self, *args):
+        """Float (or SX) evaluation, as the ``casadi.Function``."""
+        return self.function(*args)
+
+    def negated(self) -> IntervalFunction:
+        """``-f`` (for infima; subclasses with their own enclosures return their own kind)."""
+        x = ca.SX.sym("x", self.n)
+        return IntervalFunction(ca.Function(f"neg_{self.function.name()}", [x],
+                                            [-self.function(x)]), continuous=self.centred)
+
     def natural(self, box: Interval) -> Interval:
         """Natural interval extension over boxes ``box`` (``lo``/``hi`` (nboxes, n)) -> (nboxes,
         m)."""

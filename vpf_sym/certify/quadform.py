@@ -1,0 +1,401 @@
+r"""Tight rigorous enclosures of inverse-inertia forms by residual (Rayleigh) bounds (MATH.md [7]).
+
+The joint-space conditions are forms in ``D(q)^-1``: ``m = e^T D^-1 e``, ``e^T D^-1 b``,
+``|P D^-1 e|``. Instead of enclosing ``D^-1`` (:mod:`~vpf_sym.certify.solve_form`), each box
+``Z`` (centre ``c``) gets float vectors chosen at the centre, ``y* = M* a(c)``, ``x*``, with
+``M* = D(c)^-1``, and exact identities, valid for **any** ``y*``, ``x*`` and ``M*`` (``D``
+symmetric positive definite, ``r_a = a - D x*``, ``r_b = b - D y*``):
+
+.. math::
+
+    a^\top D^{-1} a &= 2 a^\top y^* - y^{*\top} D y^* + r^\top D^{-1} r
+        \qquad (r = a - D y^*;\ r^\top D^{-1} r \ge 0:\ \text{the Rayleigh bound}) \
+    a^\top D^{-1} b &= a^\top y^* + x^{*\top} r_b + r_a^\top D^{-1} r_b \
+    D^{-1} a &= y^* + M^* r + D^{-1} s,\qquad s = (I - D M^*)\, r .
+
+The first terms of each right-hand side are plain SX expressions of ``z`` (no inverse), bounded
+by the centred form; the last term is second order in the box width (``r``, ``s`` vanish at
+the centre). It is bounded in the metric of the centre: with a float ``G ~ chol(D(c))^-1`` (any
+invertible ``G``), ``D~ = G D G^T``, ``E = D~ - I`` and ``beta >= ||E||_2`` over the box
+(interval matrix products with the enclosure of ``D(Z)``), ``D^-1 = G^T D~^-1 G`` and
+
+.. math::
+
+    |r_a^\top D^{-1} r_b| \le \kappa\, |G r_a|\, |G r_b|,\qquad
+    |K D^{-1} s| \le \kappa\, \|K G^\top\|_F\, |G s|,\qquad
+    \kappa = \frac{1}{1 - \beta}\quad (\beta < 1),
+
+infinite where ``beta >= 1`` (the box is too wide: branch-and-bound splits it, along the
+coordinate that moves ``G D G^T`` most). ``beta < 1`` also proves ``D`` invertible on the box.
+So the lower bound of ``m`` needs no inverse at all, and every enclosure converges to the true
+range as boxes shrink (overestimation ``O(width^2)``, with the constants of the
+well-conditioned ``D~``, not those of ``||D^-1||``: for the ur5 band ``||D^-1||_2`` reaches 60).
+
+The classes have the interface of :class:`~vpf_sym.certify.sx_interval.IntervalFunction`
+(``enclose``, ``evaluate``, ``n``, ``m``, ``centred``, ``function``, ``negated``), so
+:func:`~vpf_sym.certify.bnb.maximize` takes them as they are. ``centred`` is False: the
+Jacobian they return is a split heuristic (the main part's Jacobian), not an enclosure of the
+form's derivative, so branch-and-bound skips its monotonicity reduction.
+:class:`~vpf_sym.certify.velocity_sup.VelocityBallSup` builds on them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from vpf_sym.certify import interval as iv
+from vpf_sym.certify.interval import Interval
+from vpf_sym.certify.solve_form import _matmul, _perron
+from vpf_sym.certify.sx_interval import IntervalFunction, SXIntervalEvaluator, _check_box
+from vpf_sym.exceptions import InputError
+
+__all__ = ["BilinearForm", "NormForm", "RayleighForm"]
+
+_EPS = np.finfo(float).eps
+
+
+class _ParamSX:
+    """``y = f(z, p)`` (k outputs) with the centred form in ``z`` only: ``p`` holds float
+    parameters, one row per box, that enter as exact (degenerate) intervals. ``centred=False``:
+    the natural extension only (no Jacobian)."""
+
+    def __init__(self, z: ca.SX, p: ca.SX, expr: ca.SX, name: str, centred: bool = True):
+        self.nz, self.k = z.numel(), expr.numel()
+        w = ca.vertcat(z, p)
+        expr = ca.densify(ca.vec(expr))
+        self._f = SXIntervalEvaluator(ca.Function(name, [w], [expr]))
+        self.centred = centred and not self._f.discontinuous
+        self._jac = None
+        if self.centred:
+            jac = ca.jacobian(expr, z)
+            rows, cols = jac.sparsity().get_triplet()
+            self._rows, self._cols = np.asarray(rows, int), np.asarray(cols, int)
+            self._jac = SXIntervalEvaluator(ca.Function(f"{name}_jz", [w], [jac]))
+            self.centred = not self._jac.discontinuous
+
+    def enclose(self, box: Interval, p: np.ndarray) -> tuple[Interval, Interval | None]:
+        """Enclosure (nb, k) of ``f`` over each box with its row of ``p``, and of ``df/dz``
+        (nb, k, nz) (None for the natural extension)."""
+        nb = box.lo.shape[0]
+        w = Interval(np.hstack([box.lo, p]), np.hstack([box.hi, p]))
+        nat = self._f(w)[0]
+        if self._jac is None:
+            return nat, None
+        jn = self._jac(w)[0]
+        jlo, jhi = np.zeros((nb, self.k, self.nz)), np.zeros((nb, self.k, self.nz))
+        jlo[:, self._rows, self._cols], jhi[:, self._rows, self._cols] = jn.lo, jn.hi
+        jac = Interval(jlo, jhi)
+        if not self.centred:
+            return nat, jac
+        c = np.clip(box.mid, box.lo, box.hi)
+        cw = np.hstack([c, p])
+        acc = self._f(Interval(cw, cw))[0]
+        dx = iv.sub(box, Interval(c, c))
+        terms = iv.mul(jac, Interval(dx.lo[:, None, :], dx.hi[:, None, :]))
+        for j in range(self.nz):
+            acc = iv.add(acc, Interval(terms.lo[:, :, j], terms.hi[:, :, j]))
+        return iv.intersect(nat, acc), jac
+
+
+def _sqrt_up(x: np.ndarray) -> np.ndarray:
+    """Upper bound of ``sqrt(x)`` for ``x >= 0`` upper bounds (``sqrt`` is correctly rounded)."""
+    x = np.maximum(x, 0.0)
+    return iv.sqrt(Interval(x, x)).hi
+
+
+def _product_up(*factors) -> np.ndarray:
+    """Upper bound of the exact product of non-negative upper bounds (arrays or floats); an
+    infinite factor makes the bound infinite, even times 0."""
+    arrs = np.broadcast_arrays(*[np.asarray(f, float) for f in factors])
+    acc = Interval(arrs[0], arrs[0])
+    for f in arrs[1:]:
+        acc = iv.mul(acc, Interval(f, f))
+    bad = np.zeros(acc.hi.shape, dtype=bool)
+    for f in arrs:
+        bad |= ~np.isfinite(f)
+    return np.where(bad, np.inf, acc.hi)
+
+
+def _pt(a: np.ndarray) -> Interval:
+    return Interval(a, a)
+
+
+def _imv(A: Interval, x: Interval) -> Interval:
+    """Interval matrix-vector products (nb, k, j) x (nb, j) -> (nb, k), outward rounded."""
+    y = _matmul(A, Interval(x.lo[:, :, None], x.hi[:, :, None]))
+    return Interval(y.lo[:, :, 0], y.hi[:, :, 0])
+
+
+def _norm_up(x: Interval) -> np.ndarray:
+    """Upper bound of ``|x|`` (Euclidean, last axis, or Frobenius of (nb, k, j)) over each box."""
+    sq = iv.sq(x)
+    lo, hi = sq.lo.reshape(sq.lo.shape[0], -1), sq.hi.reshape(sq.hi.shape[0], -1)
+    acc = Interval(lo[:, 0], hi[:, 0])
+    for j in range(1, lo.shape[1]):
+        acc = iv.add(acc, Interval(lo[:, j], hi[:, j]))
+    return _sqrt_up(acc.hi)
+
+
+def _spectral_up(E: Interval) -> np.ndarray:
+    """Upper bound of ``||A||_2`` over the **symmetric** matrices ``A`` in the interval
+    matrices ``E`` (nb, n, n): ``||A||_2 = rho(A) <= rho(|E|) <= max_i (|E| s)_i / s_i`` for any
+    ``s > 0`` (Collatz-Wielandt; ``s`` the approximate Perron vector), and ``<= ||E||_F``;
+    the smaller one, rounded up (sums of non-negative terms)."""
+    n = E.lo.shape[1]
+    mag = np.maximum(np.abs(E.lo), np.abs(E.hi))
+    slack = 1.0 + 4.0 * (n * n + 2) * _EPS
+    fro = _sqrt_up((mag * mag).sum(axis=(1, 2)) * slack)
+    with np.errstate(invalid="ignore", over="ignore"):
+        sv = _perron(np.where(np.isfinite(mag), mag, 1e300))
+        cw = (np.einsum("bij,bj->bi", mag, sv) / sv).max(axis=1) * slack
+    cw = np.where(np.isfinite(cw), cw, np.inf)
+    return np.minimum(fro, cw) * (1.0 + 4.0 * _EPS)
+
+
+def _mv(Ms: np.ndarray, v: np.ndarray) -> np.ndarray:
+    return np.einsum("bij,bj->bi", Ms, v)
+
+
+@dataclass(frozen=True)
+class _BoxData:
+    """Per box: ``M* ~ D(c)^-1``, ``G ~ chol(D(c))^-1`` (nb, k, k), the centre values of the
+    form's vectors (nb, nv); with the remainder: enclosures of ``D`` (nb, k, k) and of the
+    vectors (nb, nv) over the box, ``kappa >= ||(G D G^T)^-1||_2`` (nb,) (``inf`` where
+    ``beta >= 1``) and a split score (nb, nz) where ``kappa`` is infinite."""
+
+    Ms: np.ndarray
+    G: np.ndarray
+    cv: np.ndarray
+    D: Interval | None = None
+    vecs: Interval | None = None
+    kappa: np.ndarray | None = None
+    split: np.ndarray | None = None
+    beta: np.ndarray | None = None
+
+
+class _InverseForm(IntervalFunction):
+    """Shared machinery of the forms: centre data and the remainder factor ``kappa``."""
+
+    def __init__(self, z: ca.SX, D: ca.SX, vecs: list[ca.SX], name: str, sign: float,
+                 Dq: tuple | None):
+        if not D.is_square():
+            raise InputError(f"'{name}': D must be square, got {D.shape}")
+        if sign not in (1.0, -1.0):
+            raise InputError(f"'{name}': sign must be +1 or -1, got {sign}")
+        self._z, self._D, self.sign, self._Dq = z, D, float(sign), Dq
+        self.n, self.m, self.k = z.numel(), 1, D.shape[0]
+        vec = ca.vertcat(*[ca.vec(v) for v in vecs])
+        self._centre = ca.Function(f"{name}_centre", [z], [ca.vertcat(ca.vec(D), vec)])
+        self._Dfun = IntervalFunction(ca.Function(f"{name}_D", [z], [ca.vec(D)]))
+        self._vfun = IntervalFunction(ca.Function(f"{name}_vecs", [z], [vec]))
+        self._Gsym = ca.SX.sym("G", self.k, self.k)
+        self._qfun = self._Dqfun = None
+        if Dq is not None:  # D over the box of q(Z) too: tighter than through the chart
+            qs, Dqs, q = Dq
+            self._qfun = IntervalFunction(ca.Function(f"{name}_q", [z], [q]))
+            self._Dqfun = IntervalFunction(ca.Function(f"{name}_Dq", [qs], [ca.vec(Dqs)]))
+        self.centred = False
+
+    def __call__(self, *args):
+        """Float evaluation (as a ``casadi.Function``)."""
+        return self.function(*args)
+
+    def evaluate(self, points: np.ndarray) -> np.ndarray:
+        """Float values at points (k, nz) -> (k, 1) (CasADi, no enclosure)."""
+        pts = np.atleast_2d(np.asarray(points, dtype=float))
+        return np.asarray(self.function(pts.T)).T.reshape(pts.shape[0], 1)
+
+    def _data(self, box: Interval, remainder: bool = True) -> _BoxData:
+        c = np.clip(box.mid, box.lo, box.hi)
+        nb, k = c.shape[0], self.k
+        vals = np.asarray(self._centre(c.T)).T.reshape(nb, -1)
+        Dc = vals[:, : k * k].reshape(nb, k, k, order="F")
+        Dc = 0.5 * (Dc + np.swapaxes(Dc, 1, 2))
+        Ms, G = np.zeros_like(Dc), np.zeros_like(Dc)
+        for i in np.flatnonzero(np.all(np.isfinite(Dc), axis=(1, 2))):
+            try:
+                G[i] = np.linalg.inv(np.linalg.cholesky(Dc[i]))
+            except np.linalg.LinAlgError:
+                continue  # any M*, G keep the identities exact; 0 makes the bound infinite
+            Ms[i] = G[i].T @ G[i]
+        bad = ~(np.all(np.isfinite(Ms), axis=(1, 2)) & np.all(np.isfinite(G), axis=(1, 2)))
+        Ms[bad], G[bad] = 0.0, 0.0
+        if not remainder:
+            return _BoxData(Ms, G, vals[:, k * k:])
+        Dv, dD = self._Dfun.enclose(box, with_jacobian=True)
+        if self._qfun is not None and self._Dqfun is not None:
+            Dv = iv.intersect(Dv, self._Dqfun.enclose(self._qfun.enclose(box)))
+        Dm = Interval(Dv.lo.reshape(nb, k, k, order="F"), Dv.hi.reshape(nb, k, k, order="F"))
+        Gi, Gt = _pt(G), _pt(np.swapaxes(G, 1, 2))
+        eye = np.broadcast_to(np.eye(k), (nb, k, k))
+        E = iv.sub(_matmul(_matmul(Gi, Dm), Gt), _pt(eye))
+        beta = _spectral_up(E)
+        one_minus = iv.sub(_pt(np.ones(nb)), _pt(beta)).lo
+        with np.errstate(divide="ignore", invalid="ignore"):
+            kappa = np.where(one_minus > 0.0, iv.inv(_pt(np.where(one_minus > 0, one_minus, 1.0))
+                                                     ).hi, np.inf)
+        # where beta >= 1, split along the coordinate that moves G D G^T most
+        mag = np.maximum(np.abs(dD.lo), np.abs(dD.hi)).reshape(nb, k, k, self.n, order="F")
+        aG = np.abs(G)
+        grow = np.einsum("bij,bjlz,bml->bz", aG, mag, aG)  # bnb multiplies by the width
+        return _BoxData(Ms, G, vals[:, k * k:], Dm, self._vfun.enclose(box), kappa, grow, beta)
+
+    def _finish(self, lo: np.ndarray, hi: np.ndarray, jac: Interval, data: _BoxData | None,
+                with_jacobian: bool):
+        enc = Interval(lo[:, None], hi[:, None])
+        if data is not None and data.kappa is not None and data.split is not None:
+            blind = ~np.isfinite(data.kappa)  # the split heuristic: make beta < 1 first
+            if np.any(blind):
+                w = np.where(data.split > 0, data.split, 0.0)
+                jl = np.where(blind[:, None], -w, jac.lo[:, 0, :])
+                jh = np.where(blind[:, None], w, jac.hi[:, 0, :])
+                jac = Interval(jl[:, None, :], jh[:, None, :])
+        if self.sign < 0:
+            enc, jac = iv.neg(enc), iv.neg(jac)
+        return (enc, jac) if with_jacobian else enc
+
+
+class RayleighForm(_InverseForm):
+    """``f(z) = sign * a(z)^T D(z)^-1 a(z)`` (e.g. ``m``, MATH.md [7]; ``B``, [10]).
+
+    Lower end of ``a^T D^-1 a``: the Rayleigh form ``2 a^T y* - y*^T D y*`` (no inverse, valid
+    for any ``y*``); upper end: plus ``kappa |G (a - D y*)|^2`` (module docstring). The end a
+    sign does not need is not computed: with ``sign = -1`` (an infimum of ``a^T D^-1 a``) the
+    enclosure of ``f`` is ``[-inf, -lower end]``.
+
+    Args:
+        z: SX symbol (nz,). D: SX (k, k) symmetric positive definite expression of ``z``.
+        a: SX (k,) expression of ``z``. name: function name. sign: +1 or -1.
+        Dq: accepted for the interface of
+            :class:`~vpf_sym.certify.solve_form.SolveFormFunction` (unused).
+    """
+
+    def __init__(self, z: ca.SX, D: ca.SX, a: ca.SX, name: str = "f", sign: float = 1.0,
+                 Dq: tuple | None = None):
+        super().__init__(z, D, [a], name, sign, Dq)
+        self._args = (z, D, a, name)
+        ys = ca.SX.sym("ys", self.k)
+        self._main = _ParamSX(z, ys, 2 * ca.dot(a, ys) - ca.bilin(D, ys, ys), f"{name}_main")
+        self.function = ca.Function(name, [z], [sign * ca.dot(a, ca.solve(D, a))])
+
+    def negated(self) -> RayleighForm:
+        """``-f`` (for infima)."""
+        z, D, a, name = self._args
+        return RayleighForm(z, D, a, f"neg_{name}", -self.sign, self._Dq)
+
+    def enclose(self, box: Interval, with_jacobian: bool = False):
+        """Enclosure (nb, 1) of ``f`` over boxes (nb, nz) (and a split heuristic (nb, 1, nz):
+        the main part's Jacobian)."""
+        box = _check_box(box, self.n)
+        d = self._data(box, remainder=self.sign > 0)
+        ys = _mv(d.Ms, d.cv)
+        main, jac = self._main.enclose(box, ys)
+        assert jac is not None
+        up = np.full(main.hi.shape[0], np.inf)
+        if d.D is not None and d.vecs is not None and d.kappa is not None:
+            r = iv.sub(d.vecs, _imv(d.D, _pt(ys)))
+            gr = _norm_up(_imv(_pt(d.G), r))
+            rad = _product_up(gr, gr, d.kappa)
+            up = iv.add(main, Interval(np.zeros_like(rad)[:, None], rad[:, None])).hi[:, 0]
+        return self._finish(main.lo[:, 0], up, jac, d, with_jacobian)
+
+
+class BilinearForm(_InverseForm):
+    """``f(z) = sign * (g0(z) + a(z)^T D(z)^-1 b(z))`` (e.g. ``e_n^T D^-1 F``, MATH.md [7]).
+
+    Enclosure: ``g0 + a^T y* + x*^T (b - D y*) +- kappa |G (a - D x*)| |G (b - D y*)|``
+    (module docstring). Arguments as :class:`RayleighForm`, plus ``b`` (k,) and ``g0``.
+    """
+
+    def __init__(self, z: ca.SX, D: ca.SX, a: ca.SX, b: ca.SX, name: str = "f",
+                 sign: float = 1.0, Dq: tuple | None = None, g0: ca.SX | float = 0.0):
+        super().__init__(z, D, [a, b], name, sign, Dq)
+        self._args = (z, D, a, b, name, g0)
+        k = self.k
+        xs, ys = ca.SX.sym("xs", k), ca.SX.sym("ys", k)
+        main = g0 + ca.dot(a, ys) + ca.dot(xs, b - D @ ys)
+        self._main = _ParamSX(z, ca.vertcat(xs, ys), main, f"{name}_main")
+        self.function = ca.Function(name, [z], [sign * (g0 + ca.dot(a, ca.solve(D, b)))])
+
+    def negated(self) -> BilinearForm:
+        """``-f``."""
+        z, D, a, b, name, g0 = self._args
+        return BilinearForm(z, D, a, b, f"neg_{name}", -self.sign, self._Dq, g0)
+
+    def enclose(self, box: Interval, with_jacobian: bool = False):
+        """Enclosure (nb, 1) of ``f`` over boxes (nb, nz) (and a split heuristic)."""
+        box = _check_box(box, self.n)
+        d = self._data(box)
+        assert d.D is not None and d.vecs is not None and d.kappa is not None
+        k = self.k
+        xs, ys = _mv(d.Ms, d.cv[:, :k]), _mv(d.Ms, d.cv[:, k:])
+        main, jac = self._main.enclose(box, np.hstack([xs, ys]))
+        assert jac is not None
+        a, b = Interval(d.vecs.lo[:, :k], d.vecs.hi[:, :k]), Interval(d.vecs.lo[:, k:],
+                                                                      d.vecs.hi[:, k:])
+        Gi = _pt(d.G)
+        ra = _norm_up(_imv(Gi, iv.sub(a, _imv(d.D, _pt(xs)))))
+        rb = _norm_up(_imv(Gi, iv.sub(b, _imv(d.D, _pt(ys)))))
+        rad = _product_up(ra, rb, d.kappa)
+        enc = iv.add(main, Interval(-rad[:, None], rad[:, None]))
+        return self._finish(enc.lo[:, 0], enc.hi[:, 0], jac, d, with_jacobian)
+
+
+def _s_residual(d: _BoxData, r: Interval) -> Interval:
+    """``s = (I - D M*) r`` over the box (second order: both factors vanish at the centre)."""
+    nb, k = d.Ms.shape[0], d.Ms.shape[1]
+    assert d.D is not None
+    eye = np.broadcast_to(np.eye(k), (nb, k, k))
+    S = iv.sub(_pt(eye), _matmul(d.D, _pt(d.Ms)))
+    return _imv(S, r)
+
+
+class NormForm(_InverseForm):
+    """``f(z) = sign * |P(z) D(z)^-1 a(z)|^2`` (e.g. the LAC coupling ``|P_n D^-1 e_n|^2``, [7]).
+
+    With ``w = D^-1 a = w_m + D^-1 s``, ``w_m = y* + M* r``, ``s = (I - D M*) r``,
+    ``r = a - D y*`` (module docstring): ``|P w| in |P w_m| +- kappa ||P G^T||_F |G s|``,
+    squared. Arguments as :class:`RayleighForm`, plus ``P`` (j, k).
+    """
+
+    def __init__(self, z: ca.SX, D: ca.SX, a: ca.SX, P: ca.SX, name: str = "f",
+                 sign: float = 1.0, Dq: tuple | None = None):
+        super().__init__(z, D, [a, P], name, sign, Dq)
+        self._args = (z, D, a, P, name)
+        self._pshape = P.shape
+        k = self.k
+        ys, Ms = ca.SX.sym("ys", k), ca.SX.sym("Ms", k, k)
+        wm = ys + Ms @ (a - D @ ys)
+        self._main = _ParamSX(z, ca.vertcat(ys, ca.vec(Ms)), ca.sumsqr(P @ wm), f"{name}_main")
+        self.function = ca.Function(name, [z], [sign * ca.sumsqr(P @ ca.solve(D, a))])
+
+    def negated(self) -> NormForm:
+        """``-f``."""
+        z, D, a, P, name = self._args
+        return NormForm(z, D, a, P, f"neg_{name}", -self.sign, self._Dq)
+
+    def enclose(self, box: Interval, with_jacobian: bool = False):
+        """Enclosure (nb, 1) of ``f`` over boxes (nb, nz) (and a split heuristic)."""
+        box = _check_box(box, self.n)
+        d = self._data(box)
+        assert d.D is not None and d.vecs is not None and d.kappa is not None
+        k, nb = self.k, box.lo.shape[0]
+        ys = _mv(d.Ms, d.cv[:, :k])
+        main, jac = self._main.enclose(box, np.hstack([ys, d.Ms.reshape(nb, -1, order="F")]))
+        assert jac is not None
+        j = self._pshape[0]
+        a = Interval(d.vecs.lo[:, :k], d.vecs.hi[:, :k])
+        P = Interval(d.vecs.lo[:, k:].reshape(nb, j, k, order="F"),
+                     d.vecs.hi[:, k:].reshape(nb, j, k, order="F"))
+        s = _s_residual(d, iv.sub(a, _imv(d.D, _pt(ys))))
+        pg = _norm_up(_matmul(P, _pt(np.swapaxes(d.G, 1, 2))))
+        rad = _product_up(_norm_up(_imv(_pt(d.G), s)), pg, d.kappa)
+        nrm = iv.sqrt(Interval(np.maximum(main.lo[:, 0], 0.0), main.hi[:, 0]))
+        hi = iv.sq(iv.add(nrm, _pt(rad))).hi
+        low = iv.sub(nrm, _pt(rad)).lo
+        pos = np.where(low > 0.0, low, 0.0)
+        lo = np.where(low > 0.0, iv.sq(_pt(pos)).lo, 0.0)
+        return self._finish(lo, hi, jac, d, with_jacobian)
