@@ -20,7 +20,17 @@ Supported: modes ``free``, ``spf``, ``vpf``, ``blind``; balls in any dimension (
 fields), N-D boxes and ellipsoids (offset fields), with the N-D LAC (projected or skew); 2-D
 boxes, polygons and ellipses (BEM tables). The ellipse/ellipsoid nearest point is the numeric
 code's Newton solve unrolled for its full iteration budget (the same stopping rule freezes it).
-Not supported (raises :class:`SymbolicUnsupportedError`): peer control methods.
+Gains with ``alpha1_eps`` (the pointwise ``alpha_1'(q, dq)`` of MATH.md §4,
+:mod:`~vpf_sym.control._pointwise`) are twinned as the numeric ``Controller.drift`` computes
+them: ``f_x = J D^-1 (u_g - c - g) + Jdot dq`` with the PD (and gravity compensation) as
+``u_g``, no steering forces, and ``Jdot dq`` by the same central difference (step
+:data:`JDOT_STEP` along ``dq``) of the SX Jacobian; ``Lambda^-1 = J D^-1 J^T`` (joint space:
+``D^-1``) by ``ca.solve``; ``e_n``, ``grad^2 q_n`` of the region by the closed forms of
+``_pointwise.normal_hessian`` (boxes and balls); the cap, the ``m_Q <= 0`` branch and the
+inward-only brake as ``if_else``/``fmin``/``fmax``.
+Not supported (raises :class:`SymbolicUnsupportedError`): peer control methods; pointwise
+gains on regions other than boxes and balls (their ``grad^2 q_n`` is a finite difference of
+the numeric nearest-point solve).
 """
 
 from __future__ import annotations
@@ -32,8 +42,10 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from vpf_sym.control._pointwise import EPS_KEY, is_pointwise
 from vpf_sym.control._sx_fields import (
     SymbolicUnsupportedError,
+    _box_closest,
     clip,
     offset_sample,
     planar_sample,
@@ -42,10 +54,12 @@ from vpf_sym.control._sx_fields import (
 )
 from vpf_sym.control.controller import Controller, build_controller
 from vpf_sym.control.fields import OffsetBandField, RadialBandField
+from vpf_sym.control.obstacles import Ball, Box
 from vpf_sym.control.steering import ObstacleSteering
 
 __all__ = ["SymbolicUnsupportedError", "build_symbolic_controller", "export_controller"]
 
+JDOT_STEP = 1e-6  # central-difference step of Jdot dq in _Dyn.terms (gains.py), copied as is
 FUNCTION_NAME = "u"
 C_PREFIX = "vpf_"  # C symbols: vpf_u, vpf_u_work, ... (a bare "u" would clash in user code)
 
@@ -63,24 +77,27 @@ def _sample(steer: ObstacleSteering, x, tag: str):
         f"{fld.dim}-D) has no CasADi twin")
 
 
-def _force2(steer: ObstacleSteering, smp, v):
+def _force2(steer: ObstacleSteering, smp, x, v, drift):
     """``ObstacleSteering._force1``: single 2-D point, scalar arithmetic."""
     g = _scalar_gains(steer.gains)
     nx, ny = smp.Qn[0], smp.Qn[1]
     vn = nx * v[0] + ny * v[1]
     vs = g["v_sat"]
-    fn = (g["alpha1"] + g["c_qdot"] * ca.fmin(ca.fabs(vn), vs)) * smp.V2n
+    Ft = None
+    if steer.mode == "vpf" and smp.Qt is not None:
+        mt = g["alpha2"] * smp.V2t * (1.0 - smp.chi_T)
+        Ft = mt * smp.Qt
+    elif steer.mode == "blind":
+        mt = g["alpha2"] * smp.V2t * float(steer.sense)
+        Ft = ca.vertcat(-mt * ny, mt * nx)
+    a1p, vb = _alpha1p(steer, g, x, v, smp.Qn, Ft, drift, vn)
+    fn = (a1p + g["c_qdot"] * ca.fmin(vb, vs)) * smp.V2n
     if steer.clamp:
         fn = _clamp(steer, smp, fn, vn, g)
     fx, fy = fn * nx, fn * ny
-    if steer.mode == "vpf" and smp.Qt is not None:
-        m = g["alpha2"] * smp.V2t * (1.0 - smp.chi_T)
-        fx = fx + m * smp.Qt[0]
-        fy = fy + m * smp.Qt[1]
-    elif steer.mode == "blind":
-        m = g["alpha2"] * smp.V2t * float(steer.sense)
-        fx = fx - m * ny
-        fy = fy + m * nx
+    if Ft is not None:  # fx + (-mt ny) is fx - mt ny bit for bit
+        fx = fx + Ft[0]
+        fy = fy + Ft[1]
     F = ca.vertcat(fx, fy)
     return ca.if_else(smp.q >= float(steer.field.delta), ca.DM.zeros(2), F)
 
@@ -95,18 +112,14 @@ def _clamp(steer, smp, fn, vn, g):
     return fn * (1.0 - 2.0 * smp.eta * h) - damp
 
 
-def _forcen(steer: ObstacleSteering, smp, v):
+def _forcen(steer: ObstacleSteering, smp, x, v, drift):
     """``ObstacleSteering.force`` vector path (N-D) at one point."""
     g = _scalar_gains(steer.gains)
     Qn = smp.Qn
     vn = ca.dot(Qn, v)
-    a1 = g["alpha1"] + g["c_qdot"] * ca.fmin(ca.fabs(vn), g["v_sat"])
-    fn = a1 * smp.V2n
-    if steer.clamp:
-        fn = _clamp(steer, smp, fn, vn, g)
-    F = fn * Qn
+    Ft = None
     if steer.mode == "vpf" and smp.Qt is not None:
-        F = F + (g["alpha2"] * smp.V2t * (1.0 - smp.chi_T)) * smp.Qt
+        Ft = (g["alpha2"] * smp.V2t * (1.0 - smp.chi_T)) * smp.Qt
     elif steer.mode == "blind":
         if steer.plane is None:
             raise SymbolicUnsupportedError("N-D blind LAC without a circulation plane")
@@ -114,13 +127,96 @@ def _forcen(steer: ObstacleSteering, smp, v):
         wq = b * ca.dot(Qn, a) - a * ca.dot(Qn, b)
         nrm = ca.sqrt(ca.dot(wq, wq))
         Qt = float(steer.sense) * wq / ca.sqrt(nrm**2 + 1e-4)
-        F = F + (g["alpha2"] * smp.V2t) * Qt
+        Ft = (g["alpha2"] * smp.V2t) * Qt
+    a1p, vb = _alpha1p(steer, g, x, v, Qn, Ft, drift, vn)
+    fn = (a1p + g["c_qdot"] * ca.fmin(vb, g["v_sat"])) * smp.V2n
+    if steer.clamp:
+        fn = _clamp(steer, smp, fn, vn, g)
+    F = fn * Qn
+    if Ft is not None:
+        F = F + Ft
     return ca.if_else(smp.q < float(steer.field.delta), F, ca.DM.zeros(steer.dim))
 
 
-def steering_force(steer: ObstacleSteering, x, v, tag: str = "obs") -> ca.SX:
+def _alpha1p(steer: ObstacleSteering, g: dict, x, v, Qn, Ft, drift, vn):
+    """``alpha1'`` and the brake speed of ``ObstacleSteering.force``: the constant ``alpha1``
+    and ``|v_n|`` (uniform law), or ``_pointwise.pointwise_alpha1`` and ``(-v_n)_+``."""
+    if not is_pointwise(steer.gains):
+        return g["alpha1"], ca.fabs(vn)
+    if drift is None:
+        raise SymbolicUnsupportedError(
+            f"obstacle '{steer.field.region.name}': pointwise alpha1' needs the drift f_x, "
+            "Lambda^-1 of the controller (call local_force, not steering_force alone)")
+    e_n, hess = normal_hessian_sx(steer.field.region, x)
+    f_x, lam_inv = drift
+    li_e = ca.mtimes(lam_inv, e_n)
+    phi = ca.dot(e_n, f_x) + ca.dot(v, ca.mtimes(hess, v))
+    if Ft is not None:
+        phi = phi + ca.dot(li_e, Ft)
+    m_q = ca.dot(li_e, Qn)
+    cap = g["alpha1"]
+    law = ca.fmin(cap, ca.fmax(-phi, 0.0) / m_q + g[EPS_KEY])
+    return ca.if_else(m_q > 0, law, cap), ca.fmax(-vn, 0.0)
+
+
+def normal_hessian_sx(region, x):
+    """``_pointwise.normal_hessian`` at one point ``x`` (dim,) SX: ``(e_n, grad^2 q_n)``.
+
+    Boxes: ``(diag(d != 0) - e e^T)/r`` outside (``d = x - clip(x)``), inside ``Box.normal``
+    (nearest face) and ``Box.hessian`` (0). Balls: ``(I - e e^T)/r``; at the centre
+    ``Ball.normal`` / ``Ball.hessian`` (``e_1``, ``I / 1e-300``).
+
+    Raises:
+        SymbolicUnsupportedError: another region (its ``grad^2 q_n`` is a numeric difference).
+    """
+    n = region.dim
+    if isinstance(region, Box):
+        lo, hi = (np.asarray(b, dtype=float) for b in (region.lower, region.upper))
+        d = x - clip(x, lo, hi)
+        r = ca.sqrt(ca.dot(d, d))
+        e = d / r
+        act = ca.diag(ca.vertcat(*[ca.if_else(d[k] != 0, 1.0, 0.0) for k in range(n)]))
+        h = (act - ca.mtimes(e, e.T)) / r
+        _, e_in = _box_closest(region, x)
+        out = r > 0
+        return ca.if_else(out, e, e_in), ca.if_else(out, h, ca.SX.zeros(n, n))
+    if isinstance(region, Ball):
+        d = x - np.asarray(region.center, dtype=float)
+        r = ca.sqrt(ca.dot(d, d))
+        e = d / r
+        h = (ca.SX.eye(n) - ca.mtimes(e, e.T)) / r
+        out = r > 0
+        e0 = ca.DM(np.eye(n)[0])
+        return ca.if_else(out, e, e0), ca.if_else(out, h, ca.DM.eye(n) / 1e-300)
+    raise SymbolicUnsupportedError(
+        f"obstacle '{region.name}': pointwise alpha1' (gains with '{EPS_KEY}') needs "
+        f"grad^2 q_n of a {type(region).__name__}, which has no CasADi twin (boxes and balls "
+        "only)")
+
+
+def drift_sx(ctrl: Controller, q, dq, sym, J=None):
+    """``Controller.drift`` (``_Dyn.terms``) in SX: ``(f_x (dim,), Lambda^-1 (dim, dim))``.
+
+    ``f = D^-1 (u_g - c - g)`` with ``u_g`` the PD (plus gravity compensation), no steering;
+    task space: ``f_x = J f + Jdot dq`` with ``Jdot dq`` the numeric code's central difference
+    of step :data:`JDOT_STEP`, ``Lambda^-1 = J D^-1 J^T``; joint space: ``f``, ``D^-1``."""
+    Dm = sym.D(q)
+    rhs = sym.forward_dynamics(q, dq, _pd(ctrl, q, dq, sym))
+    if ctrl.space == "joint":
+        return rhs, ca.solve(Dm, ca.SX.eye(q.shape[0]))
+    if J is None:
+        J = sym.jacobian(q)[: ctrl.dim, :]
+    h = JDOT_STEP
+    Jd = (sym.jacobian(q + h * dq)[: ctrl.dim, :]
+          - sym.jacobian(q - h * dq)[: ctrl.dim, :]) / (2 * h)
+    return ca.mtimes(J, rhs) + ca.mtimes(Jd, dq), ca.mtimes(J, ca.solve(Dm, J.T))
+
+
+def steering_force(steer: ObstacleSteering, x, v, tag: str = "obs", drift=None) -> ca.SX:
     """Field-space force ``F`` (dim,) SX of one obstacle at point ``x`` with velocity ``v``
-    (``ObstacleSteering.force`` for one point, including its bounding-box fast exits)."""
+    (``ObstacleSteering.force`` for one point, including its bounding-box fast exits).
+
+    ``drift``: ``(f_x, Lambda^-1)`` SX of :func:`drift_sx` (needed by pointwise gains only)."""
     if steer.mode not in ("spf", "vpf", "blind"):
         raise SymbolicUnsupportedError(f"steering mode '{steer.mode}' has no CasADi twin")
     lo, hi = (np.asarray(b, dtype=float) for b in steer.bbox)
@@ -133,7 +229,8 @@ def steering_force(steer: ObstacleSteering, x, v, tag: str = "obs") -> ca.SX:
         far = ca.dot(d, d) >= (float(fld.region.radius) + float(fld.delta)) ** 2
         inside = ca.logic_and(inside, ca.logic_not(far))
     smp = _sample(steer, x, tag)
-    F = _force2(steer, smp, v) if steer.dim == 2 else _forcen(steer, smp, v)
+    F = (_force2(steer, smp, x, v, drift) if steer.dim == 2
+         else _forcen(steer, smp, x, v, drift))
     return ca.if_else(inside, F, ca.DM.zeros(steer.dim))
 
 
@@ -164,7 +261,8 @@ def build_symbolic_controller(ctrl: Controller) -> ca.Function:
             "(supported modes: free, spf, vpf, blind)")
     n = int(ctrl.robot.nq)  # type: ignore[attr-defined]
     q, dq = ca.SX.sym("q", n), ca.SX.sym("dq", n)
-    need_sym = ctrl.space != "joint" or ctrl.pd.robot is not None
+    need_sym = ctrl.space != "joint" or ctrl.pd.robot is not None \
+        or any(is_pointwise(s.gains) for s in ctrl.steering)
     sym = ctrl.robot.symbolic(ctrl.frame) if need_sym else None  # type: ignore[attr-defined]
     u = _pd(ctrl, q, dq, sym) + local_force(ctrl, q, dq, sym)
     return ca.Function(FUNCTION_NAME, [q, dq], [u], ["q", "dq"], ["u"])
@@ -176,18 +274,21 @@ def local_force(ctrl: Controller, q, dq, sym=None) -> ca.SX:
     u = ca.SX.zeros(n)
     if not ctrl.steering:
         return u
-    if ctrl.space == "joint":
-        for i, s in enumerate(ctrl.steering):
-            u = u + steering_force(s, q, dq, f"obs{i}")
-        return u
-    if sym is None:
+    pointwise = any(is_pointwise(s.gains) for s in ctrl.steering)
+    if sym is None and (pointwise or ctrl.space != "joint"):
         sym = ctrl.robot.symbolic(ctrl.frame)  # type: ignore[attr-defined]
+    if ctrl.space == "joint":
+        drift = drift_sx(ctrl, q, dq, sym) if pointwise else None
+        for i, s in enumerate(ctrl.steering):
+            u = u + steering_force(s, q, dq, f"obs{i}", drift)
+        return u
     x = sym.fk(q)[: ctrl.dim]
     J = sym.jacobian(q)[: ctrl.dim, :]
     v = ca.mtimes(J, dq)
+    drift = drift_sx(ctrl, q, dq, sym, J) if pointwise else None
     F = ca.SX.zeros(ctrl.dim)
     for i, s in enumerate(ctrl.steering):
-        F = F + steering_force(s, x, v, f"obs{i}")
+        F = F + steering_force(s, x, v, f"obs{i}", drift)
     return ca.mtimes(J.T, F)
 
 
@@ -252,6 +353,8 @@ def export_controller(scenario_or_ctrl, out_dir, *, gains: str | None = None,
         "gains_policy": gains if gains is not None else (
             str(scenario.steering.gains) if scenario is not None else "controller"),
         "gains": _json_gains(ctrl.gains),
+        "alpha1_law": {o: "pointwise" if is_pointwise(g) else "uniform"
+                       for o, g in ctrl.gains.items()},
         "pd": {"kp": list(map(float, ctrl.pd.kp)), "kd": list(map(float, ctrl.pd.kd)),
                "target": list(map(float, ctrl.pd.target)),
                "gravity_compensation": ctrl.pd.robot is not None},
@@ -301,7 +404,12 @@ def _readme(meta: dict) -> str:
         json.dumps(meta["gains"], indent=2),
         "```",
         "",
-        "PD: " + json.dumps(meta["pd"]),
-        "",
     ]
+    pw = [o for o, law in meta["alpha1_law"].items() if law == "pointwise"]
+    if pw:
+        lines += [f"Pointwise obstacles ({', '.join(pw)}): `alpha1` is the cap, "
+                  "`alpha1' = min(alpha1, (-phi_n)_+ / m_Q + alpha1_eps)` from the PD drift at "
+                  "the state (MATH.md §4), and the `c_qdot` brake acts on inward normal speed "
+                  "only.", ""]
+    lines += ["PD: " + json.dumps(meta["pd"]), ""]
     return "\n".join(lines)

@@ -5,10 +5,8 @@ README states (``vpf_u(arg, res, iw, w, mem)`` with work sizes from ``vpf_u_work
 test checks the C API a user sees, not CasADi's own loader.
 """
 
-import ctypes
 import json
 import shutil
-import subprocess
 import sys
 
 import numpy as np
@@ -18,7 +16,6 @@ from vpf_sym.cli import main
 from vpf_sym.control import build_controller
 from vpf_sym.control._ik import try_inverse_kinematics
 from vpf_sym.control.fields import RadialBandField
-from vpf_sym.control.symbolic import export_controller
 from vpf_sym.scenario import load_scenario
 from vpf_sym.scenario.check import check_scenario
 
@@ -31,38 +28,6 @@ N_STATES = 300
 CC = shutil.which("gcc")
 
 pytestmark = pytest.mark.skipif(CC is None, reason="no system C compiler (gcc)")
-
-
-class CController:
-    """ctypes wrapper of an exported ``vpf_u`` (double, long long casadi_int)."""
-
-    def __init__(self, so, n: int):
-        self.lib = ctypes.CDLL(str(so))
-        ll = ctypes.c_longlong
-        sz = [ll(), ll(), ll(), ll()]
-        assert self.lib.vpf_u_work(*[ctypes.byref(s) for s in sz]) == 0
-        self.n = n
-        self.iw = (ll * max(sz[2].value, 1))()
-        self.w = (ctypes.c_double * max(sz[3].value, 1))()
-        self.arg = (ctypes.POINTER(ctypes.c_double) * max(sz[0].value, 2))()
-        self.res = (ctypes.POINTER(ctypes.c_double) * max(sz[1].value, 1))()
-
-    def __call__(self, q, dq) -> np.ndarray:
-        dbl = ctypes.c_double * self.n
-        qa, dqa, ua = dbl(*q), dbl(*dq), dbl()
-        self.arg[0] = ctypes.cast(qa, ctypes.POINTER(ctypes.c_double))
-        self.arg[1] = ctypes.cast(dqa, ctypes.POINTER(ctypes.c_double))
-        self.res[0] = ctypes.cast(ua, ctypes.POINTER(ctypes.c_double))
-        assert self.lib.vpf_u(self.arg, self.res, self.iw, self.w, 0) == 0
-        return np.array(ua[:])
-
-
-def _compile(ctrl, out):
-    c_file = export_controller(ctrl, out)
-    so = out / "libvpf_controller.so"
-    subprocess.run([CC, "-O2", "-shared", "-fPIC", str(c_file), "-o", str(so), "-lm"],
-                   check=True, capture_output=True)
-    return CController(so, ctrl.robot.nq)
 
 
 def _field_points(steer, rng, m):
@@ -92,10 +57,10 @@ def _states(sc, ctrl, rng):
 
 
 @pytest.mark.parametrize("seed, name", [(17, "paper-fig7"), (18, "paper-fig8"), (19, "ur5-ball")])
-def test_compiled_c_matches_python(tmp_path, seed, name):
+def test_compiled_c_matches_python(tmp_path, compiled, seed, name):
     sc = load_scenario(name, check=False)
     ctrl = build_controller(sc, check_scenario(sc))
-    cfun = _compile(ctrl, tmp_path)
+    cfun = compiled(ctrl, tmp_path)
     rng = np.random.default_rng(seed)
     qs, dqs = _states(sc, ctrl, rng)
     assert len(qs) >= N_STATES

@@ -1,0 +1,53 @@
+"""Shared export-test fixture: compile an exported controller and call it through ctypes."""
+
+import ctypes
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from vpf_sym.control.symbolic import export_controller
+
+CC = shutil.which("gcc")
+
+
+class CController:
+    """ctypes wrapper of an exported ``vpf_u`` (double, long long casadi_int)."""
+
+    def __init__(self, so, n: int):
+        self.lib = ctypes.CDLL(str(so))
+        ll = ctypes.c_longlong
+        sz = [ll(), ll(), ll(), ll()]
+        assert self.lib.vpf_u_work(*[ctypes.byref(s) for s in sz]) == 0
+        self.n = n
+        self.iw = (ll * max(sz[2].value, 1))()
+        self.w = (ctypes.c_double * max(sz[3].value, 1))()
+        self.arg = (ctypes.POINTER(ctypes.c_double) * max(sz[0].value, 2))()
+        self.res = (ctypes.POINTER(ctypes.c_double) * max(sz[1].value, 1))()
+
+    def __call__(self, q, dq) -> np.ndarray:
+        dbl = ctypes.c_double * self.n
+        qa, dqa, ua = dbl(*q), dbl(*dq), dbl()
+        self.arg[0] = ctypes.cast(qa, ctypes.POINTER(ctypes.c_double))
+        self.arg[1] = ctypes.cast(dqa, ctypes.POINTER(ctypes.c_double))
+        self.res[0] = ctypes.cast(ua, ctypes.POINTER(ctypes.c_double))
+        assert self.lib.vpf_u(self.arg, self.res, self.iw, self.w, 0) == 0
+        return np.array(ua[:])
+
+
+@pytest.fixture
+def compiled():
+    """``compiled(ctrl, out_dir) -> CController``: export ``ctrl``'s C code to ``out_dir``,
+    build it with the system C compiler (``-O2 -shared -fPIC``) and load it."""
+    if CC is None:
+        pytest.skip("no system C compiler (gcc)")
+
+    def build(ctrl, out):
+        c_file = export_controller(ctrl, out)
+        so = out / "libvpf_controller.so"
+        subprocess.run([CC, "-O2", "-shared", "-fPIC", str(c_file), "-o", str(so), "-lm"],
+                       check=True, capture_output=True)
+        return CController(so, ctrl.robot.nq)
+
+    return build
