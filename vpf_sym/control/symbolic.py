@@ -18,8 +18,11 @@ gains and the C signature.
 
 Supported: modes ``free``, ``spf``, ``vpf``, ``blind``; balls in any dimension (exact shell
 fields), N-D boxes and ellipsoids (offset fields), with the N-D LAC (projected or skew); 2-D
-boxes, polygons and ellipses (BEM tables). The ellipse/ellipsoid nearest point is the numeric
-code's Newton solve unrolled for its full iteration budget (the same stopping rule freezes it).
+boxes, polygons and ellipses (BEM tables); 3-D harmonic boxes and ellipsoids (the tabulated
+BEM fields of :mod:`~vpf_sym.control._spatial`, twinned by :mod:`~vpf_sym.control._sx_spatial`).
+Not twinned: the 4-D tabulated fields (use ``[steering] fields = "distance"``). The
+ellipse/ellipsoid nearest point is the numeric code's Newton solve unrolled for its full
+iteration budget (the same stopping rule freezes it).
 Gains with ``alpha1_eps`` (the pointwise ``alpha_1'(q, dq)`` of MATH.md §4,
 :mod:`~vpf_sym.control._pointwise`) are twinned as the numeric ``Controller.drift`` computes
 them: ``f_x = J D^-1 (u_g - c - g) + Jdot dq`` with the PD (and gravity compensation) as
@@ -43,6 +46,7 @@ import casadi as ca
 import numpy as np
 
 from vpf_sym.control._pointwise import EPS_KEY, is_pointwise
+from vpf_sym.control._spatial import SpatialBandField
 from vpf_sym.control._sx_fields import (
     SymbolicUnsupportedError,
     _box_closest,
@@ -52,6 +56,7 @@ from vpf_sym.control._sx_fields import (
     radial_sample,
     smoothstep,
 )
+from vpf_sym.control._sx_spatial import spatial_sample
 from vpf_sym.control.controller import Controller, build_controller
 from vpf_sym.control.fields import OffsetBandField, RadialBandField
 from vpf_sym.control.obstacles import Ball, Box
@@ -72,6 +77,8 @@ def _sample(steer: ObstacleSteering, x, tag: str):
         return planar_sample(fld, x, tag)
     if isinstance(fld, OffsetBandField):
         return offset_sample(fld, x)
+    if isinstance(fld, SpatialBandField):
+        return spatial_sample(fld, x, tag)
     raise SymbolicUnsupportedError(
         f"obstacle '{fld.region.name}': {type(fld).__name__} ({type(fld.region).__name__}, "
         f"{fld.dim}-D) has no CasADi twin")

@@ -1,0 +1,140 @@
+"""``vpf export`` of a 3-D box and a 3-D ellipsoid with the default harmonic (tabulated BEM)
+field: the SX twin (``_sx_spatial.spatial_sample``) and the gcc-compiled C of ``u(q, dq)``
+reproduce the Python controller (``SpatialBandField._sample1``) on states in and near the band,
+including inside the obstacle, on the box's rounded edges and corners and outside the band.
+Each case also checks that the states exercise the tabulated field: the distance-field
+controller differs from it there, so a twin that fell back to the distance field fails.
+
+The robot is a point mass on three prismatic joints (joint space = Cartesian space), the cheap
+3-D setup of ``tests/validation/control/test_control_spatial_loop.py``.
+"""
+
+from dataclasses import replace
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from vpf_sym.control import _spatial, build_controller
+from vpf_sym.control._band_chart import BoxChart, RayChart
+from vpf_sym.control._sx_spatial import spatial_sample
+from vpf_sym.control.symbolic import SymbolicUnsupportedError, build_symbolic_controller
+from vpf_sym.scenario.check import check_scenario
+from vpf_sym.scenario.load import scenario_from_dict
+
+# Same formulas in the same order with the same table entries (exact lookups): the gap is the
+# rounding of BLAS-ordered 4-term dot products in the numeric _interp1 (~1e-15 measured);
+# 1e-12 is the issue's bound.
+REL_TOL = 1e-12
+# A harmonic-vs-distance-field gap this large is far above rounding: the state exercises the
+# tabulated field (a twin that used the distance field's Q_n, V2n fails the comparison).
+EXERCISED = 1e-6
+N_STATES = 300
+LINK = ('<link name="{0}"><inertial><mass value="{1}"/><inertia ixx="{2}" ixy="0" ixz="0" '
+        'iyy="{2}" iyz="0" izz="{2}"/></inertial></link>')
+JOINT = ('<joint name="{0}" type="prismatic"><parent link="{1}"/><child link="{2}"/>'
+         '<axis xyz="{3}"/><limit lower="-5" upper="5" effort="100" velocity="10"/></joint>')
+BOX = {"shape": "box", "lower": [0.6, -0.3, -0.25], "upper": [0.9, 0.25, 0.3], "band": 0.2,
+       "name": "box"}
+
+
+def _scene(tmp_path, obstacle, fields="harmonic"):
+    urdf = tmp_path / "point3.urdf"
+    urdf.write_text('<robot name="point3"><link name="world"/>' + LINK.format("sx", 0, 0)
+                    + LINK.format("sy", 0, 0) + LINK.format("p", 1, 1e-3)
+                    + JOINT.format("x", "world", "sx", "1 0 0")
+                    + JOINT.format("y", "sx", "sy", "0 1 0")
+                    + JOINT.format("z", "sy", "p", "0 0 1") + "</robot>")
+    sc = scenario_from_dict({
+        "robot": str(urdf), "space": "joint", "start": [0.0, 0.1, 0.08],
+        "target": [1.6, 0.0, 0.05], "pd": {"kp": 1.0, "kd": 2.0, "gravity_compensation": True},
+        "steering": {"mode": "vpf", "fields": fields}, "obstacles": [obstacle],
+    })
+    robot = check_scenario(sc)
+    return build_controller(sc, robot)
+
+
+ELLIPSOID = {"shape": "ellipsoid", "center": [0.75, 0.0, 0.0], "semi_axes": [0.2, 0.3, 0.25],
+             "band": 0.2, "name": "egg"}
+N_INSIDE = 15  # states with the field point inside the obstacle (the region's q_n, e_n)
+
+
+@pytest.fixture(scope="module", params=["box", "ellipsoid"])
+def ctrls(request, tmp_path_factory):
+    """Harmonic-field and distance-field controllers of one obstacle."""
+    mp = pytest.MonkeyPatch()  # a coarser BEM mesh than shipped (boxes): the twin is the point
+    mp.setattr(_spatial, "MESH_H", 1.0)
+    obstacle = BOX if request.param == "box" else ELLIPSOID
+    tmp = tmp_path_factory.mktemp("robot")
+    yield _scene(tmp, obstacle), _scene(tmp, obstacle, fields="distance")
+    mp.undo()
+
+
+def _states(steer, rng):
+    """Points with band coordinates -0.3 .. 1.2 delta (rejection sampling in the band's
+    bounding box: faces, rounded edges and corners in proportion), plus :data:`N_INSIDE`
+    inside the obstacle; velocities of magnitude ~0.6."""
+    fld = steer.field
+    lo, hi = steer.bbox
+    xs, inside = [], 0
+    while len(xs) < N_STATES:
+        p = rng.uniform(lo, hi)
+        q = fld.signed_distance(p[None])[0]
+        deep = bool(fld.region.contains(p[None])[0])
+        if -0.3 * fld.delta <= q <= 1.2 * fld.delta and not deep or deep and inside < N_INSIDE:
+            xs.append(p)
+            inside += deep
+    xs = np.array(xs)
+    return xs, rng.normal(scale=0.6, size=xs.shape)
+
+
+def test_export_matches_python(tmp_path, compiled, ctrls):
+    ctrl, dist = ctrls
+    steer = ctrl.steering[0]
+    fld = steer.field
+    assert isinstance(fld, _spatial.SpatialBandField)
+    assert isinstance(fld.chart, BoxChart if fld.region.name == "box" else RayChart)
+    assert fld.lac is not None  # vpf: the N-D LAC terms (Q_t, chi_T) are twinned too
+    sx = build_symbolic_controller(ctrl)
+    cfun = compiled(ctrl, tmp_path)
+    qs, dqs = _states(steer, np.random.default_rng(41))
+    worst_sx = worst_c = 0.0
+    exercised = inside = 0
+    for q, dq in zip(qs, dqs, strict=True):
+        u, ug, ul = ctrl(q, dq), ctrl.pd(q, dq), ctrl.local(q, dq)
+        scale = np.max(np.abs(ug)) + np.max(np.abs(ul))
+        worst_sx = max(worst_sx, np.max(np.abs(np.array(sx(q, dq)).ravel() - u)) / scale)
+        worst_c = max(worst_c, np.max(np.abs(cfun(q, dq) - u)) / scale)
+        exercised += np.max(np.abs(dist(q, dq) - u)) / scale > EXERCISED
+        inside += bool(fld.region.contains(q[None])[0])
+    name = fld.region.name
+    print(f"3-D {name} harmonic: {len(qs)} states ({inside} inside), {exercised} differ from "
+          f"the distance field; SX vs Python {worst_sx:.1e}, C vs Python {worst_c:.1e}")
+    assert worst_sx <= REL_TOL, f"{name}: SX vs Python relative error {worst_sx:.2e}"
+    assert worst_c <= REL_TOL, f"{name}: C vs Python relative error {worst_c:.2e}"
+    assert exercised >= 0.5 * len(qs), f"{name}: only {exercised} states exercise the field"
+    assert inside == N_INSIDE
+
+
+def test_sample_matches_field(ctrls):
+    """Every sampled quantity (q, Q_n, V2n, V2t, Q_t, chi_T) of the SX twin against
+    ``SpatialBandField.sample`` at points in and near the band."""
+    steer = ctrls[0].steering[0]
+    fld = steer.field
+    x = ca.SX.sym("x", 3)
+    smp = spatial_sample(fld, x, "t")
+    f = ca.Function("smp", [x], [smp.q, smp.Qn, smp.V2n, smp.V2t, smp.Qt, smp.chi_T])
+    xs, _ = _states(steer, np.random.default_rng(43))
+    for p in xs:
+        num = fld.sample(p[None])
+        ref = [num.q, num.Qn[0], num.V2n, num.V2t, num.Qt[0], num.chi_T]
+        for name, a, b in zip(("q", "Qn", "V2n", "V2t", "Qt", "chi_T"), f(p), ref, strict=True):
+            a = np.array(a).ravel()
+            assert np.allclose(a, b, rtol=0, atol=REL_TOL * max(1.0, np.max(np.abs(b)))), \
+                f"{name} at {p}: SX {a} vs numeric {b}"
+
+
+def test_unknown_chart_raises_with_hint(ctrls):
+    fld = replace(ctrls[0].steering[0].field, chart=None)
+    with pytest.raises(SymbolicUnsupportedError, match=r'(box|egg).*fields = "distance"'):
+        spatial_sample(fld, ca.SX.sym("x", 3), "t")
