@@ -8,8 +8,9 @@ away or within ``delta / 2`` of the target's field point (early stop), or is ``F
 away at the horizon (the PD sweeps it toward the target), to
 Gamma_0 if it stays slower than ``REST_SPEED`` in the band for ``REST_TIME`` or is in the band
 at the horizon (it rests at a local equilibrium there).
-``xi_r`` = the interior Gamma_T sample (both neighbours in Gamma_T, 2-D) closest to the
-target's field point; ``xi_n`` = the Gamma_0 sample
+``xi_r`` = the interior Gamma_T sample (both neighbours in Gamma_T, 2-D; N-D: Gamma_T after
+the erosion below, with a normal transverse to the one at the stall point, ``_transverse``)
+closest to the target's field point; ``xi_n`` = the Gamma_0 sample
 on the far side: starting from the Gamma_0 sample nearest to the start's field point (where
 the motion meets Gamma_0) and walking away from ``xi_r`` along the longer arc, the last
 Gamma_0 sample (2-D); in N-D the Gamma_0 sample farthest from ``xi_r``. Both are overridable
@@ -17,7 +18,11 @@ from the scenario (``Obstacle.xi_r``, ``Obstacle.xi_n``).
 
 N-D: the samples of Gamma always include the feet of the start's field point and of the
 point where the PD-only motion first enters the band (``gains.key_points``): random samples
-once missed the small patch where the SPF stalls.
+once missed the small patch where the SPF stalls. The random ones are area-uniform
+(``area_samples``; balls: ``gains.gamma_samples``): far points projected onto a box land on its
+corners and edges only, which left a start on the box's axis with a Gamma_0 of the key points
+alone and an LAC gain of 0. N-D labels come back with Gamma_T eroded by ``ERODE * delta``
+(``erode_gamma_t``), as the 2-D labels are in ``smooth_labels_periodic``.
 
 Release level: released *on* Gamma, the full-strength PPC launches the motion through the band
 and the overshoot decides the class, not the rest state an arriving motion reaches (at the
@@ -34,8 +39,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from vpf_sym.control._rollout import rollout
-from vpf_sym.control.fields import BandField
-from vpf_sym.control.gains import _Dyn, gamma_samples, key_points
+from vpf_sym.control.fields import BandField, RadialBandField
+from vpf_sym.control.gains import _Dyn, gamma_project, gamma_samples, key_points
+from vpf_sym.control.steering import band_bbox
 
 HORIZON = 30.0  # longest horizon [s]; used: clip(3 max(kd/kp), 2, HORIZON) (slow PD modes)
 DT = 0.05  # step [s] (damping implicit: stable for any link inertia)
@@ -46,6 +52,11 @@ REST_SPEED = 5e-3  # [field units/s] ...
 REST_TIME = 1.0  # [s] ... slower than this for this long, in the band: at rest (Gamma_0)
 N_SAMPLES_2D = 36
 N_SAMPLES_ND = 64
+SHELL = 0.25  # N-D sampling shell width / delta: thin enough that feet are ~area-uniform
+ERODE = 1.0  # N-D Gamma_T erosion radius / delta (as the 2-D erode=delta of controller.py)
+MIN_SINE = 0.5  # |P_n g| at the stall point >= sin 30 deg: the LAC there at >= half strength
+BATCH = 4096  # candidate points per rejection round of the N-D sampling
+MAX_ROUNDS = 64  # rejection rounds before falling back (acceptance ~10 %: 1 round for k = 64)
 
 
 @dataclass(frozen=True)
@@ -65,8 +76,11 @@ def classify(field: BandField, gains: dict, scenario, robot, pd, space, dim, fra
     """Labels of sample points of Gamma (see module docstring)."""
     rng = np.random.default_rng(seed)
     k = N_SAMPLES_2D if dim == 2 else N_SAMPLES_ND
-    p, n, s = gamma_samples(field, k, rng,
-                            key_points(field, scenario, robot, pd, space, dim, frame))
+    keys = key_points(field, scenario, robot, pd, space, dim, frame)
+    if hasattr(field, "curve") or isinstance(field, RadialBandField):
+        p, n, s = gamma_samples(field, k, rng, keys)
+    else:
+        p, n, s = area_samples(field, k, rng, keys)
     dyn = _Dyn(robot, pd, space, dim, frame)
     q0, reach = [], []
     seed_q = np.asarray(scenario.target, dtype=float)
@@ -100,7 +114,52 @@ def classify(field: BandField, gains: dict, scenario, robot, pd, space, dim, fra
     X = Q if space == "joint" else np.array([robot.fk(q, frame)[:dim] for q in Q])
     labels = np.ones(len(p))  # unreachable samples: Gamma_T (LAC off there)
     labels[reach_arr] = ((code == 1) | (field.signed_distance(X) >= FINAL * field.delta))
+    if s is None:
+        labels = erode_gamma_t(p, labels, ERODE * field.delta)
     return p, labels, s
+
+
+def erode_gamma_t(points, labels, radius: float) -> np.ndarray:
+    """N-D labels (k,) with Gamma_T eroded by ``radius``: Gamma_T samples closer than
+    ``radius`` to a Gamma_0 sample become Gamma_0 (the 2-D ``smooth_labels_periodic(erode=)``
+    on scattered samples; the kernel threshold of ``chi_T`` alone erodes by a fraction of the
+    sample spacing only, and the LAC faded out *on* the Gamma_0 side of the border, where
+    it left an equilibrium)."""
+    zero = labels < 0.5
+    if not np.any(zero) or radius <= 0:
+        return labels
+    d = np.linalg.norm(points[:, None, :] - points[None, zero, :], axis=2).min(axis=1)
+    return np.where(zero | (d < radius), 0.0, labels)
+
+
+def area_samples(field: BandField, k: int, rng: np.random.Generator,
+                 include=None) -> tuple:
+    """``k`` points of Gamma (k, dim), ~uniform in surface measure, their normals, and None.
+
+    Feet on Gamma of uniform points of the thin shell ``rho < d_A < rho + SHELL delta``
+    around ``A`` (rejection from the band's bounding box), after the feet of ``include``.
+    (Projecting far points ``c + R u`` puts almost every sample of a box on its corners and
+    edges and none on the faces, where an on-axis motion rests.)"""
+    lo, hi = band_bbox(field)
+    rho = float(getattr(field, "rho", 0.0))
+    h = SHELL * field.delta
+    acc: list[np.ndarray] = []
+    got = 0
+    for _ in range(MAX_ROUNDS):
+        x = lo + (hi - lo) * rng.random((BATCH, field.dim))
+        d = field.region.signed_distance(x) - rho
+        x = x[(d > 0) & (d < h)]
+        acc.append(x)
+        got += len(x)
+        if got >= k:
+            break
+    else:  # shell too thin for its bounding box (never seen): the projection of far points
+        return gamma_samples(field, k, rng, include)
+    x = np.concatenate(acc)[:k]
+    if include is not None and len(include):
+        x = np.concatenate([np.asarray(include, dtype=float), x])
+    p, n = gamma_project(field, x)
+    return p, n, None
 
 
 def choose_cuts(field: BandField, points, labels, params, x_start, x_target,
@@ -116,6 +175,8 @@ def choose_cuts(field: BandField, points, labels, params, x_start, x_target,
             cand = np.flatnonzero(T)
         if len(cand) == 0:
             cand = np.arange(k)
+        if params is None and np.any(~T):
+            cand = _transverse(field, points, T, cand, x_start)
         i_r = int(cand[np.argmin(np.linalg.norm(points[cand] - x_target, axis=1))])
         xi_r = points[i_r]
     else:
@@ -139,6 +200,20 @@ def choose_cuts(field: BandField, points, labels, params, x_start, x_target,
         if not T[i]:
             last = i
     return xi_r, points[last]
+
+
+def _transverse(field: BandField, points, T, cand, x_start) -> np.ndarray:
+    """N-D: the ``xi_r`` candidates whose normal ``g`` is transverse to the normal at the
+    stall point (the Gamma_0 sample nearest the start): the projected goal direction
+    ``P_n g`` (MATH.md §7) vanishes where ``Q_n = +-g``, so a ``g`` (anti)parallel to the
+    normal there leaves no LAC where the motion rests (a box's back-face centre for a start
+    on its axis: ``Q_n = -g`` over the whole front face). All of ``cand`` if none is."""
+    zero = np.flatnonzero(~T)
+    i_s = int(zero[np.argmin(np.linalg.norm(points[zero] - x_start, axis=1))])
+    nrm = field.region.normal(points[np.concatenate([[i_s], cand])])
+    cos = nrm[1:] @ nrm[0]
+    ok = np.sqrt(np.maximum(1.0 - cos**2, 0.0)) >= MIN_SINE
+    return cand[ok] if np.any(ok) else cand
 
 
 def smooth_labels_periodic(params: np.ndarray, labels: np.ndarray, period: float,
