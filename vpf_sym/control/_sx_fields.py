@@ -160,8 +160,12 @@ def offset_sample(fld: OffsetBandField, x) -> SimpleNamespace:
                            eta=eta)
 
 
-def nd_lac(fld, x, Qn, q):
-    """``_NdLacMixin._lac_eval`` at one point: ``(Q_t or None, chi_T, eta)``."""
+def nd_lac(fld, x, Qn, q, normal=None):
+    """``_NdLacMixin._lac_eval`` at one point: ``(Q_t or None, chi_T, eta)``.
+
+    The ``chi_T`` kernel is evaluated at the foot point ``x - max(q, 0) n`` on Gamma, with
+    ``n = normal`` if given (the chart normal of the tabulated 3-D fields,
+    ``SpatialBandField._with_lac_terms``), else ``Q_n``."""
     lac = fld.lac
     if lac is None:
         return None, ca.SX(0.0), ca.SX(0.0)
@@ -170,10 +174,10 @@ def nd_lac(fld, x, Qn, q):
         wq = ca.mtimes(np.asarray(lac.skew, dtype=float), Qn)
         qt = wq / ca.sqrt(ca.dot(wq, wq) + eps2)
     else:
-        g = np.asarray(lac.g, dtype=float)
+        g = np.asarray(lac.g if lac.g is not None else np.zeros(Qn.numel()), dtype=float)
         pg = g - ca.dot(Qn, g) * Qn
         qt = pg / ca.sqrt(ca.dot(pg, pg) + eps2)
-    foot = x - ca.fmax(q, 0.0) * Qn
+    foot = x - ca.fmax(q, 0.0) * (Qn if normal is None else normal)
     samples = np.asarray(lac.samples, dtype=float)
     labels = np.asarray(lac.labels, dtype=float)
     w2 = float(lac.width) ** 2

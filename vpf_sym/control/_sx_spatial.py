@@ -32,8 +32,8 @@ from vpf_sym.control._sx_fields import (
     _box_closest,
     _weights1,
     clip,
+    nd_lac,
     select,
-    smoothstep,
 )
 from vpf_sym.control.fields import C_V1N
 from vpf_sym.control.obstacles import Ellipsoid
@@ -154,31 +154,6 @@ def _qmap1(q, q0: float, q1: float, kappa: float):
     return ca.log1p((q - q0) / kappa) / lam, 1.0 / ((kappa + q - q0) * lam)
 
 
-def _lac(fld, x, Qn, q, e):
-    """``SpatialBandField._with_lac_terms`` at one point: ``(Q_t, chi_T, eta)``."""
-    lac = fld.lac
-    if lac is None:
-        return None, ca.SX(0.0), ca.SX(0.0)
-    eps2 = float(lac.eps) ** 2
-    if lac.construction == "skew" and lac.skew is not None:
-        wq = ca.mtimes(np.asarray(lac.skew, dtype=float), Qn)
-        qt = wq / ca.sqrt(ca.dot(wq, wq) + eps2)
-    else:
-        g = np.asarray(lac.g if lac.g is not None else np.zeros(3), dtype=float)
-        pg = g - ca.dot(Qn, g) * Qn
-        qt = pg / ca.sqrt(ca.dot(pg, pg) + eps2)
-    foot = x - ca.fmax(q, 0.0) * e  # foot point on Gamma along the chart normal
-    w2 = float(lac.width) ** 2
-    ws = []
-    for p in np.asarray(lac.samples, dtype=float):
-        dd = foot - p
-        ws.append(ca.exp(-ca.dot(dd, dd) / w2))
-    wv = ca.vertcat(*ws)
-    avg = ca.dot(wv, np.asarray(lac.labels, dtype=float)) / ca.fmax(ca.sum1(wv), 1e-300)
-    chi = smoothstep((avg - 0.75) / 0.25)
-    return qt, chi, 1.0 - chi
-
-
 def _ray1(ch: RayChart, x):
     """``RayChart.coords1``: ``(face, u_a, u_b, grad u_a, grad u_b, i)`` SX (the nearest point
     ``q_n, e_n`` comes from :func:`~vpf_sym.control._sx_ellipse.ellipsoid_closest`, the
@@ -250,5 +225,5 @@ def spatial_sample(fld, x, tag: str) -> SimpleNamespace:
     ramp = clip(t2.interp1(face, sa, sb, s2, deriv=False)[0], 0.0, 1.0)
     v2 = ca.if_else(q <= dd, 1.0, ca.if_else(q >= delta, 0.0, ramp))
     v2t = clip(2.0 * v1 / C_V1N, 0.0, 1.0)
-    qt, chi, eta = _lac(fld, x, Qn, q, e)
+    qt, chi, eta = nd_lac(fld, x, Qn, q, normal=e)
     return SimpleNamespace(q=q, Qn=Qn, V2n=v2, V2t=v2t, Qt=qt, chi_T=chi, eta=eta)

@@ -24,10 +24,6 @@ from vpf_sym.scenario.check import check_scenario
 from vpf_sym.scenario.load import scenario_from_dict
 from vpf_sym.sim import simulate
 
-LINK = ('<link name="{0}"><inertial><mass value="{1}"/><inertia ixx="{2}" ixy="0" ixz="0" '
-        'iyy="{2}" iyz="0" izz="{2}"/></inertial></link>')
-JOINT = ('<joint name="{0}" type="prismatic"><parent link="{1}"/><child link="{2}"/>'
-         '<axis xyz="{3}"/><limit lower="-5" upper="5" effort="100" velocity="10"/></joint>')
 REACH_TOL = 0.05  # [m] the scenario's target tolerance (the PD converges exponentially)
 STALL_ERROR = 0.5  # [m] the SPF rests on the near face, ~1.15 m from the target
 FACE_X = 0.6  # [m] the near face of the box (Gamma lies rho in front of it)
@@ -36,21 +32,11 @@ CHI_OFF = 1e-6  # chi_T at xi_r: 1 up to the Gaussian tails of the kernel (MATH.
 FACE_SHARE = 0.5  # area-uniform samples: the faces' interiors are ~70 % of this Gamma's area
 
 
-def point_mass_urdf(path):
-    """The unit point mass on x, y, z prismatic joints (as in test_control_spatial_loop)."""
-    text = ('<robot name="point3"><link name="world"/>' + LINK.format("sx", 0, 0)
-            + LINK.format("sy", 0, 0) + LINK.format("p", 1, 1e-3)
-            + JOINT.format("x", "world", "sx", "1 0 0") + JOINT.format("y", "sx", "sy", "0 1 0")
-            + JOINT.format("z", "sy", "p", "0 0 1") + "</robot>")
-    path.write_text(text)
-    return str(path)
-
-
 @pytest.fixture(scope="module")
-def scene(tmp_path_factory):
+def scene(point_mass_urdf):
     mp = pytest.MonkeyPatch()  # a coarser BEM mesh than shipped: the closed loop is the point
     mp.setattr(_spatial, "MESH_H", 1.0)
-    urdf = point_mass_urdf(tmp_path_factory.mktemp("robot") / "point3.urdf")
+    urdf = point_mass_urdf
     sc = scenario_from_dict({
         "robot": urdf, "space": "joint", "start": [0.0, 0.0, 0.0], "target": [1.6, 0.0, 0.0],
         "pd": {"kp": 1.0, "kd": 2.0, "gravity_compensation": True},

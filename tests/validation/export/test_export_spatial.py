@@ -30,23 +30,13 @@ REL_TOL = 1e-12
 # tabulated field (a twin that used the distance field's Q_n, V2n fails the comparison).
 EXERCISED = 1e-6
 N_STATES = 300
-LINK = ('<link name="{0}"><inertial><mass value="{1}"/><inertia ixx="{2}" ixy="0" ixz="0" '
-        'iyy="{2}" iyz="0" izz="{2}"/></inertial></link>')
-JOINT = ('<joint name="{0}" type="prismatic"><parent link="{1}"/><child link="{2}"/>'
-         '<axis xyz="{3}"/><limit lower="-5" upper="5" effort="100" velocity="10"/></joint>')
 BOX = {"shape": "box", "lower": [0.6, -0.3, -0.25], "upper": [0.9, 0.25, 0.3], "band": 0.2,
        "name": "box"}
 
 
-def _scene(tmp_path, obstacle, fields="harmonic"):
-    urdf = tmp_path / "point3.urdf"
-    urdf.write_text('<robot name="point3"><link name="world"/>' + LINK.format("sx", 0, 0)
-                    + LINK.format("sy", 0, 0) + LINK.format("p", 1, 1e-3)
-                    + JOINT.format("x", "world", "sx", "1 0 0")
-                    + JOINT.format("y", "sx", "sy", "0 1 0")
-                    + JOINT.format("z", "sy", "p", "0 0 1") + "</robot>")
+def _scene(urdf, obstacle, fields="harmonic"):
     sc = scenario_from_dict({
-        "robot": str(urdf), "space": "joint", "start": [0.0, 0.1, 0.08],
+        "robot": urdf, "space": "joint", "start": [0.0, 0.1, 0.08],
         "target": [1.6, 0.0, 0.05], "pd": {"kp": 1.0, "kd": 2.0, "gravity_compensation": True},
         "steering": {"mode": "vpf", "fields": fields}, "obstacles": [obstacle],
     })
@@ -60,13 +50,12 @@ N_INSIDE = 15  # states with the field point inside the obstacle (the region's q
 
 
 @pytest.fixture(scope="module", params=["box", "ellipsoid"])
-def ctrls(request, tmp_path_factory):
+def ctrls(request, point_mass_urdf):
     """Harmonic-field and distance-field controllers of one obstacle."""
     mp = pytest.MonkeyPatch()  # a coarser BEM mesh than shipped (boxes): the twin is the point
     mp.setattr(_spatial, "MESH_H", 1.0)
     obstacle = BOX if request.param == "box" else ELLIPSOID
-    tmp = tmp_path_factory.mktemp("robot")
-    yield _scene(tmp, obstacle), _scene(tmp, obstacle, fields="distance")
+    yield _scene(point_mass_urdf, obstacle), _scene(point_mass_urdf, obstacle, fields="distance")
     mp.undo()
 
 

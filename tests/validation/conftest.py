@@ -1,0 +1,21 @@
+"""Shared validation fixtures."""
+
+import pytest
+
+LINK = ('<link name="{0}"><inertial><mass value="{1}"/><inertia ixx="{2}" ixy="0" ixz="0" '
+        'iyy="{2}" iyz="0" izz="{2}"/></inertial></link>')
+JOINT = ('<joint name="{0}" type="prismatic"><parent link="{1}"/><child link="{2}"/>'
+         '<axis xyz="{3}"/><limit lower="-5" upper="5" effort="100" velocity="10"/></joint>')
+
+
+@pytest.fixture(scope="session")
+def point_mass_urdf(tmp_path_factory) -> str:
+    """Path of a URDF: a unit point mass on x, y, z prismatic joints (joint space = R^3 with
+    ``D = I``), the cheapest 3-D closed loop for field and export tests."""
+    text = ('<robot name="point3"><link name="world"/>' + LINK.format("sx", 0, 0)
+            + LINK.format("sy", 0, 0) + LINK.format("p", 1, 1e-3)
+            + JOINT.format("x", "world", "sx", "1 0 0") + JOINT.format("y", "sx", "sy", "0 1 0")
+            + JOINT.format("z", "sy", "p", "0 0 1") + "</robot>")
+    path = tmp_path_factory.mktemp("robot") / "point3.urdf"
+    path.write_text(text)
+    return str(path)
