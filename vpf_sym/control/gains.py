@@ -35,9 +35,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from vpf_sym.control._gamma_samples import area_samples, gamma_project
 from vpf_sym.control._ik import try_inverse_kinematics
 from vpf_sym.control._pointwise import rest_v2n
-from vpf_sym.control.fields import BandField, RadialBandField
+from vpf_sym.control.fields import BandField
 from vpf_sym.exceptions import CertificationError, ScenarioError
 
 __all__ = [
@@ -51,49 +52,23 @@ N_VEL = 6  # velocities per point (plus rest)
 SPEED_FACTOR = 1.5  # declared speed bounds = this times the free motion's
 
 
-def gamma_project(field: BandField, x) -> tuple[np.ndarray, np.ndarray]:
-    """Nearest points of Gamma (m, dim) to field points ``x`` (m, dim) and the normals there
-    (N-D fields; Gamma = ``A`` inflated by ``rho``)."""
-    x = np.atleast_2d(np.asarray(x, dtype=float))
-    if isinstance(field, RadialBandField):
-        c = np.asarray(field.region.center)
-        u = x - c
-        nrm = np.linalg.norm(u, axis=1)
-        u = np.where((nrm > 0)[:, None], u / np.maximum(nrm, 1e-300)[:, None], np.eye(len(c))[0])
-        return c + field.region.radius * u, u
-    _, p, n = field.region.closest(x)
-    rho = float(getattr(field, "rho", 0.0))
-    return p + rho * n, n
-
-
 def gamma_samples(field: BandField, k: int, rng: np.random.Generator,
                   include=None) -> tuple:
     """``k`` points of Gamma (k, dim), their normals (k, dim) (and 2-D parameters or None).
 
-    2-D: uniform in the curve parameter. N-D: the projections onto Gamma of the field points
-    ``include`` (j, dim) first (e.g. where the motion meets the band, see :func:`key_points`:
-    random samples can miss the small patch where the SPF stalls), then ``k`` random ones.
+    2-D curves: ``k`` evenly spaced curve parameters (arc length for line-arc curves, the
+    angle for ellipses). N-D: the feet on Gamma of the field points ``include`` (j, dim) first
+    (e.g. where the motion meets the band, see :func:`key_points`: random samples can miss the
+    small patch where the SPF stalls), then ``k`` independent draws from Gamma's area measure
+    (:func:`~vpf_sym.control._gamma_samples.area_samples`: exact for balls, inflated boxes and
+    ellipsoids).
     """
     if hasattr(field, "curve"):
         crv = field.curve  # type: ignore[attr-defined]
         s = np.arange(k) * crv.period / k
         p, n = crv.frame(s)
         return p, n, s
-    dim = field.dim
-    u = rng.normal(size=(k, dim))
-    u /= np.linalg.norm(u, axis=1)[:, None]
-    if isinstance(field, RadialBandField):
-        c = np.asarray(field.region.center)
-        p, n = c + field.region.radius * u, u
-    else:
-        reg = field.region
-        c = np.asarray(getattr(reg, "center", None) or
-                       0.5 * (np.asarray(reg.lower) + np.asarray(reg.upper)))  # type: ignore[attr-defined]
-        p, n = gamma_project(field, c + 1e3 * u)
-    if include is not None and len(include):
-        pi, ni = gamma_project(field, include)
-        p, n = np.concatenate([pi, p]), np.concatenate([ni, n])
-    return p, n, None
+    return area_samples(field, k, rng, include)
 
 
 def key_points(field: BandField, scenario, robot, pd, space: str, dim: int, frame) -> np.ndarray:
@@ -125,7 +100,8 @@ class _Dyn:
 
     def terms(self, q, dq, J=None):
         """``f_x`` (dim,), ``Lambda^-1`` (dim, dim), ``J`` (dim, nq) (MATH.md [3], [18]):
-        ``f = D^-1 (u_g - c - g)`` by ABA; ``Jdot dq`` by central differences along ``dq``.
+        ``f = D^-1 (u_g - c - g)`` by ABA; ``f_x = J f + Jdot dq`` with ``Jdot dq`` exact
+        (``Robot.jacobian_dot_dq``: the frame's classical acceleration at ``ddq = 0``).
         ``J``: the field Jacobian at ``q`` if already known (task space)."""
         r = self.robot
         Dm = r.D(q)
@@ -134,10 +110,8 @@ class _Dyn:
             return rhs, np.linalg.inv(Dm), None
         if J is None:
             J = r.jacobian(q, self.frame)[: self.dim]
-        eps = 1e-6
-        Jd = (r.jacobian(q + eps * dq, self.frame)[: self.dim]
-              - r.jacobian(q - eps * dq, self.frame)[: self.dim]) / (2 * eps)
-        return J @ rhs + Jd @ dq, J @ np.linalg.solve(Dm, J.T), J
+        jd_dq = r.jacobian_dot_dq(q, dq, self.frame)[: self.dim]
+        return J @ rhs + jd_dq, J @ np.linalg.solve(Dm, J.T), J
 
 
 _FREE: dict = {}  # last few PD-only motions (one build asks for the same one several times)

@@ -9,8 +9,9 @@ away at the horizon (the PD sweeps it toward the target), to
 Gamma_0 if it stays slower than ``REST_SPEED`` in the band for ``REST_TIME`` or is in the band
 at the horizon (it rests at a local equilibrium there).
 ``xi_r`` = the interior Gamma_T sample (both neighbours in Gamma_T, 2-D; N-D: Gamma_T after
-the erosion below, with a normal transverse to the one at the stall point, ``_transverse``)
-closest to the target's field point; ``xi_n`` = the Gamma_0 sample
+the erosion below, with a normal transverse to the one at the stall point, ``_transverse``,
+and the smoothed ``chi_T`` = 1 there to ``CHI_OFF``, ``_lac_off``) closest to the target's
+field point; ``xi_n`` = the Gamma_0 sample
 on the far side: starting from the Gamma_0 sample nearest to the start's field point (where
 the motion meets Gamma_0) and walking away from ``xi_r`` along the longer arc, the last
 Gamma_0 sample (2-D); in N-D the Gamma_0 sample farthest from ``xi_r``. Both are overridable
@@ -18,11 +19,12 @@ from the scenario (``Obstacle.xi_r``, ``Obstacle.xi_n``).
 
 N-D: the samples of Gamma always include the feet of the start's field point and of the
 point where the PD-only motion first enters the band (``gains.key_points``): random samples
-once missed the small patch where the SPF stalls. The random ones are area-uniform
-(``area_samples``; balls: ``gains.gamma_samples``): far points projected onto a box land on its
-corners and edges only, which left a start on the box's axis with a Gamma_0 of the key points
-alone and an LAC gain of 0. N-D labels come back with Gamma_T eroded by ``ERODE * delta``
-(``erode_gamma_t``), as the 2-D labels are in ``smooth_labels_periodic``.
+once missed the small patch where the SPF stalls. The random ones are exact draws from Gamma's
+area measure (``gains.gamma_samples``, :mod:`~vpf_sym.control._gamma_samples`; ``area_samples``
+is re-exported here): far points projected onto a box land on its corners and edges only, which
+left a start on the box's axis with a Gamma_0 of the key points alone and an LAC gain of 0.
+N-D labels come back with Gamma_T eroded by ``ERODE * delta`` (``erode_gamma_t``), as the 2-D
+labels are in ``smooth_labels_periodic``.
 
 Release level: released *on* Gamma, the full-strength PPC launches the motion through the band
 and the overshoot decides the class, not the rest state an arriving motion reaches (at the
@@ -38,10 +40,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vpf_sym.control._gamma_samples import area_samples as area_samples  # re-export
 from vpf_sym.control._rollout import rollout
+from vpf_sym.control._smooth import smoothstep
 from vpf_sym.control.fields import BandField, RadialBandField
-from vpf_sym.control.gains import _Dyn, gamma_project, gamma_samples, key_points
-from vpf_sym.control.steering import band_bbox
+from vpf_sym.control.gains import _Dyn, gamma_samples, key_points
 
 HORIZON = 30.0  # longest horizon [s]; used: clip(3 max(kd/kp), 2, HORIZON) (slow PD modes)
 DT = 0.05  # step [s] (damping implicit: stable for any link inertia)
@@ -52,11 +55,9 @@ REST_SPEED = 5e-3  # [field units/s] ...
 REST_TIME = 1.0  # [s] ... slower than this for this long, in the band: at rest (Gamma_0)
 N_SAMPLES_2D = 36
 N_SAMPLES_ND = 64
-SHELL = 0.25  # N-D sampling shell width / delta: thin enough that feet are ~area-uniform
 ERODE = 1.0  # N-D Gamma_T erosion radius / delta (as the 2-D erode=delta of controller.py)
 MIN_SINE = 0.5  # |P_n g| at the stall point >= sin 30 deg: the LAC there at >= half strength
-BATCH = 4096  # candidate points per rejection round of the N-D sampling
-MAX_ROUNDS = 64  # rejection rounds before falling back (acceptance ~10 %: 1 round for k = 64)
+CHI_OFF = 1e-6  # N-D xi_r: chi_T >= 1 - CHI_OFF there where a candidate allows (LAC off)
 
 
 @dataclass(frozen=True)
@@ -77,10 +78,7 @@ def classify(field: BandField, gains: dict, scenario, robot, pd, space, dim, fra
     rng = np.random.default_rng(seed)
     k = N_SAMPLES_2D if dim == 2 else N_SAMPLES_ND
     keys = key_points(field, scenario, robot, pd, space, dim, frame)
-    if hasattr(field, "curve") or isinstance(field, RadialBandField):
-        p, n, s = gamma_samples(field, k, rng, keys)
-    else:
-        p, n, s = area_samples(field, k, rng, keys)
+    p, n, s = gamma_samples(field, k, rng, keys)
     dyn = _Dyn(robot, pd, space, dim, frame)
     q0, reach = [], []
     seed_q = np.asarray(scenario.target, dtype=float)
@@ -132,36 +130,6 @@ def erode_gamma_t(points, labels, radius: float) -> np.ndarray:
     return np.where(zero | (d < radius), 0.0, labels)
 
 
-def area_samples(field: BandField, k: int, rng: np.random.Generator,
-                 include=None) -> tuple:
-    """``k`` points of Gamma (k, dim), ~uniform in surface measure, their normals, and None.
-
-    Feet on Gamma of uniform points of the thin shell ``rho < d_A < rho + SHELL delta``
-    around ``A`` (rejection from the band's bounding box), after the feet of ``include``.
-    (Projecting far points ``c + R u`` puts almost every sample of a box on its corners and
-    edges and none on the faces, where an on-axis motion rests.)"""
-    lo, hi = band_bbox(field)
-    rho = float(getattr(field, "rho", 0.0))
-    h = SHELL * field.delta
-    acc: list[np.ndarray] = []
-    got = 0
-    for _ in range(MAX_ROUNDS):
-        x = lo + (hi - lo) * rng.random((BATCH, field.dim))
-        d = field.region.signed_distance(x) - rho
-        x = x[(d > 0) & (d < h)]
-        acc.append(x)
-        got += len(x)
-        if got >= k:
-            break
-    else:  # shell too thin for its bounding box (never seen): the projection of far points
-        return gamma_samples(field, k, rng, include)
-    x = np.concatenate(acc)[:k]
-    if include is not None and len(include):
-        x = np.concatenate([np.asarray(include, dtype=float), x])
-    p, n = gamma_project(field, x)
-    return p, n, None
-
-
 def choose_cuts(field: BandField, points, labels, params, x_start, x_target,
                 xi_r=None, xi_n=None) -> tuple[np.ndarray, np.ndarray]:
     """``xi_r`` and ``xi_n`` (dim,) from the labelled samples (module docstring)."""
@@ -177,6 +145,7 @@ def choose_cuts(field: BandField, points, labels, params, x_start, x_target,
             cand = np.arange(k)
         if params is None and np.any(~T):
             cand = _transverse(field, points, T, cand, x_start)
+            cand = _lac_off(field, points, T, cand)
         i_r = int(cand[np.argmin(np.linalg.norm(points[cand] - x_target, axis=1))])
         xi_r = points[i_r]
     else:
@@ -200,6 +169,28 @@ def choose_cuts(field: BandField, points, labels, params, x_start, x_target,
         if not T[i]:
             last = i
     return xi_r, points[last]
+
+
+def lac_width(field: BandField) -> float:
+    """Width of the N-D ``chi_T`` kernel (``fields._kernel_chi``) that ``controller._with_lac``
+    sets: half the ball's radius, else half the band."""
+    return 0.5 * float(field.region.radius if isinstance(field, RadialBandField)  # type: ignore[attr-defined]
+                       else field.delta)
+
+
+def _lac_off(field: BandField, points, T, cand) -> np.ndarray:
+    """N-D: the ``xi_r`` candidates where the LAC is off, ``chi_T >= 1 - CHI_OFF`` (the kernel
+    of ``fields._kernel_chi`` over the labelled samples; MATH.md §6: a LAC left on next to
+    ``xi_r`` makes an equilibrium there). The eroded Gamma_T border is ``ERODE * delta`` = two
+    kernel widths from Gamma_0, where one Gamma_0 sample still leaves ``1 - chi_T ~ 3e-4``.
+    Else the candidates of the largest ``chi_T``."""
+    w2 = lac_width(field) ** 2
+    d2 = np.sum((points[cand][:, None, :] - points[None]) ** 2, axis=2)
+    wk = np.exp(-d2 / w2)
+    avg = (wk @ T.astype(float)) / np.maximum(wk.sum(axis=1), 1e-300)
+    chi = smoothstep((avg - 0.75) / 0.25)
+    ok = chi >= 1.0 - CHI_OFF
+    return cand[ok] if np.any(ok) else cand[chi >= chi.max()]
 
 
 def _transverse(field: BandField, points, T, cand, x_start) -> np.ndarray:

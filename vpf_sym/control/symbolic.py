@@ -19,15 +19,16 @@ gains and the C signature.
 Supported: modes ``free``, ``spf``, ``vpf``, ``blind``; balls in any dimension (exact shell
 fields), N-D boxes and ellipsoids (offset fields), with the N-D LAC (projected or skew); 2-D
 boxes, polygons and ellipses (BEM tables); 3-D harmonic boxes and ellipsoids (the tabulated
-BEM fields of :mod:`~vpf_sym.control._spatial`, twinned by :mod:`~vpf_sym.control._sx_spatial`).
-Not twinned: the 4-D tabulated fields (use ``[steering] fields = "distance"``). The
+BEM fields of :mod:`~vpf_sym.control._spatial`, twinned by :mod:`~vpf_sym.control._sx_spatial`);
+4-D harmonic boxes and ellipsoids (the folded orthant tables of
+:mod:`~vpf_sym.control._spatial_nd`, twinned by :mod:`~vpf_sym.control._sx_spatial_nd`). The
 ellipse/ellipsoid nearest point is the numeric code's Newton solve unrolled for its full
 iteration budget (the same stopping rule freezes it).
 Gains with ``alpha1_eps`` (the pointwise ``alpha_1'(q, dq)`` of MATH.md §4,
 :mod:`~vpf_sym.control._pointwise`) are twinned as the numeric ``Controller.drift`` computes
 them: ``f_x = J D^-1 (u_g - c - g) + Jdot dq`` with the PD (and gravity compensation) as
-``u_g``, no steering forces, and ``Jdot dq`` by the same central difference (step
-:data:`JDOT_STEP` along ``dq``) of the SX Jacobian; ``Lambda^-1 = J D^-1 J^T`` (joint space:
+``u_g``, no steering forces, and ``Jdot dq`` exact, ``ca.jtimes(J(q) dq, q, dq)`` (the numeric
+code takes it from Pinocchio's second-order kinematics); ``Lambda^-1 = J D^-1 J^T`` (joint space:
 ``D^-1``) by ``ca.solve``; ``e_n``, ``grad^2 q_n`` of the region by the closed forms of
 ``_pointwise.normal_hessian`` (boxes and balls); the cap, the ``m_Q <= 0`` branch and the
 inward-only brake as ``if_else``/``fmin``/``fmax``.
@@ -47,9 +48,10 @@ import numpy as np
 
 from vpf_sym.control._pointwise import EPS_KEY, is_pointwise
 from vpf_sym.control._spatial import SpatialBandField
+from vpf_sym.control._spatial_nd import NdSpatialBandField
+from vpf_sym.control._sx_drift import drift_sx, normal_hessian_sx, pd_sx
 from vpf_sym.control._sx_fields import (
     SymbolicUnsupportedError,
-    _box_closest,
     clip,
     offset_sample,
     planar_sample,
@@ -57,14 +59,13 @@ from vpf_sym.control._sx_fields import (
     smoothstep,
 )
 from vpf_sym.control._sx_spatial import spatial_sample
+from vpf_sym.control._sx_spatial_nd import nd_spatial_sample
 from vpf_sym.control.controller import Controller, build_controller
 from vpf_sym.control.fields import OffsetBandField, RadialBandField
-from vpf_sym.control.obstacles import Ball, Box
 from vpf_sym.control.steering import ObstacleSteering
 
 __all__ = ["SymbolicUnsupportedError", "build_symbolic_controller", "export_controller"]
 
-JDOT_STEP = 1e-6  # central-difference step of Jdot dq in _Dyn.terms (gains.py), copied as is
 FUNCTION_NAME = "u"
 C_PREFIX = "vpf_"  # C symbols: vpf_u, vpf_u_work, ... (a bare "u" would clash in user code)
 
@@ -79,6 +80,8 @@ def _sample(steer: ObstacleSteering, x, tag: str):
         return offset_sample(fld, x)
     if isinstance(fld, SpatialBandField):
         return spatial_sample(fld, x, tag)
+    if isinstance(fld, NdSpatialBandField):
+        return nd_spatial_sample(fld, x, tag)
     raise SymbolicUnsupportedError(
         f"obstacle '{fld.region.name}': {type(fld).__name__} ({type(fld.region).__name__}, "
         f"{fld.dim}-D) has no CasADi twin")
@@ -166,59 +169,6 @@ def _alpha1p(steer: ObstacleSteering, g: dict, x, v, Qn, Ft, drift, vn):
     return ca.if_else(m_q > 0, law, cap), ca.fmax(-vn, 0.0)
 
 
-def normal_hessian_sx(region, x):
-    """``_pointwise.normal_hessian`` at one point ``x`` (dim,) SX: ``(e_n, grad^2 q_n)``.
-
-    Boxes: ``(diag(d != 0) - e e^T)/r`` outside (``d = x - clip(x)``), inside ``Box.normal``
-    (nearest face) and ``Box.hessian`` (0). Balls: ``(I - e e^T)/r``; at the centre
-    ``Ball.normal`` / ``Ball.hessian`` (``e_1``, ``I / 1e-300``).
-
-    Raises:
-        SymbolicUnsupportedError: another region (its ``grad^2 q_n`` is a numeric difference).
-    """
-    n = region.dim
-    if isinstance(region, Box):
-        lo, hi = (np.asarray(b, dtype=float) for b in (region.lower, region.upper))
-        d = x - clip(x, lo, hi)
-        r = ca.sqrt(ca.dot(d, d))
-        e = d / r
-        act = ca.diag(ca.vertcat(*[ca.if_else(d[k] != 0, 1.0, 0.0) for k in range(n)]))
-        h = (act - ca.mtimes(e, e.T)) / r
-        _, e_in = _box_closest(region, x)
-        out = r > 0
-        return ca.if_else(out, e, e_in), ca.if_else(out, h, ca.SX.zeros(n, n))
-    if isinstance(region, Ball):
-        d = x - np.asarray(region.center, dtype=float)
-        r = ca.sqrt(ca.dot(d, d))
-        e = d / r
-        h = (ca.SX.eye(n) - ca.mtimes(e, e.T)) / r
-        out = r > 0
-        e0 = ca.DM(np.eye(n)[0])
-        return ca.if_else(out, e, e0), ca.if_else(out, h, ca.DM.eye(n) / 1e-300)
-    raise SymbolicUnsupportedError(
-        f"obstacle '{region.name}': pointwise alpha1' (gains with '{EPS_KEY}') needs "
-        f"grad^2 q_n of a {type(region).__name__}, which has no CasADi twin (boxes and balls "
-        "only)")
-
-
-def drift_sx(ctrl: Controller, q, dq, sym, J=None):
-    """``Controller.drift`` (``_Dyn.terms``) in SX: ``(f_x (dim,), Lambda^-1 (dim, dim))``.
-
-    ``f = D^-1 (u_g - c - g)`` with ``u_g`` the PD (plus gravity compensation), no steering;
-    task space: ``f_x = J f + Jdot dq`` with ``Jdot dq`` the numeric code's central difference
-    of step :data:`JDOT_STEP`, ``Lambda^-1 = J D^-1 J^T``; joint space: ``f``, ``D^-1``."""
-    Dm = sym.D(q)
-    rhs = sym.forward_dynamics(q, dq, _pd(ctrl, q, dq, sym))
-    if ctrl.space == "joint":
-        return rhs, ca.solve(Dm, ca.SX.eye(q.shape[0]))
-    if J is None:
-        J = sym.jacobian(q)[: ctrl.dim, :]
-    h = JDOT_STEP
-    Jd = (sym.jacobian(q + h * dq)[: ctrl.dim, :]
-          - sym.jacobian(q - h * dq)[: ctrl.dim, :]) / (2 * h)
-    return ca.mtimes(J, rhs) + ca.mtimes(Jd, dq), ca.mtimes(J, ca.solve(Dm, J.T))
-
-
 def steering_force(steer: ObstacleSteering, x, v, tag: str = "obs", drift=None) -> ca.SX:
     """Field-space force ``F`` (dim,) SX of one obstacle at point ``x`` with velocity ``v``
     (``ObstacleSteering.force`` for one point, including its bounding-box fast exits).
@@ -239,15 +189,6 @@ def steering_force(steer: ObstacleSteering, x, v, tag: str = "obs", drift=None) 
     F = (_force2(steer, smp, x, v, drift) if steer.dim == 2
          else _forcen(steer, smp, x, v, drift))
     return ca.if_else(inside, F, ca.DM.zeros(steer.dim))
-
-
-def _pd(ctrl: Controller, q, dq, sym):
-    pd = ctrl.pd
-    u = -np.asarray(pd.kp, dtype=float) * (q - np.asarray(pd.target, dtype=float)) \
-        - np.asarray(pd.kd, dtype=float) * dq
-    if pd.robot is not None:
-        u = u + sym.g(q)
-    return u
 
 
 def build_symbolic_controller(ctrl: Controller) -> ca.Function:
@@ -271,7 +212,7 @@ def build_symbolic_controller(ctrl: Controller) -> ca.Function:
     need_sym = ctrl.space != "joint" or ctrl.pd.robot is not None \
         or any(is_pointwise(s.gains) for s in ctrl.steering)
     sym = ctrl.robot.symbolic(ctrl.frame) if need_sym else None  # type: ignore[attr-defined]
-    u = _pd(ctrl, q, dq, sym) + local_force(ctrl, q, dq, sym)
+    u = pd_sx(ctrl, q, dq, sym) + local_force(ctrl, q, dq, sym)
     return ca.Function(FUNCTION_NAME, [q, dq], [u], ["q", "dq"], ["u"])
 
 

@@ -176,6 +176,16 @@ class Robot:
         )
         return J[:3].copy()
 
+    def jacobian_dot_dq(self, q, dq, frame: str | None = None) -> np.ndarray:
+        """(3,) ``Jdot(q, dq) dq`` [m/s^2] of ``frame``: its world-aligned classical
+        acceleration at ``ddq = 0`` (second-order kinematics, exact; no differencing)."""
+        fid = self._frame_id(frame)
+        dq = _vector("dq", dq, self.nq)
+        data = self._data()[0]
+        pin.forwardKinematics(self._model, data, self._qp(q), dq, np.zeros(self.nq))
+        return pin.getFrameClassicalAcceleration(self._model, data, fid,
+                                                 pin.LOCAL_WORLD_ALIGNED).linear.copy()
+
     # -- symbolic twin ----------------------------------------------------------------------
     def symbolic(self, frame: str | None = None) -> SymbolicDynamics:
         """CasADi SX twin of the dynamics and of the kinematics of ``frame`` (cached).

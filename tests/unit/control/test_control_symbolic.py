@@ -70,7 +70,8 @@ def ur5_variants():
     out["blind"] = (sc, Controller("blind", spf.pd, (blind,), robot, "joint", 6, None))
     # a 6-D box (offset field, rounded by rho) with the projected LAC
     box = Obstacle("box", 0.25, lower=tuple(c - 0.2), upper=tuple(c + 0.3), name="box6")
-    sc_box = dataclasses.replace(sc, obstacles=(box,))
+    offset = dataclasses.replace(sc.steering, fields="distance")  # the offset fields here
+    sc_box = dataclasses.replace(sc, obstacles=(box,), steering=offset)
     sb = build_controller(sc_box, robot).steering[0]
     foot = np.clip(c + 3.0 * dirs, box.lower, box.upper)
     lac = NdLac(foot[0], foot[1], "projected", foot, labels, 0.5 * R, 0.05,
@@ -80,7 +81,7 @@ def ur5_variants():
     # a 6-D ellipsoid (offset field, Newton nearest point) with the skew LAC
     ell = Obstacle("ellipsoid", 0.2, center=tuple(c), semi_axes=(0.3, 0.2, 0.25, 0.2, 0.3, 0.2),
                    name="ell6")
-    sc_ell = dataclasses.replace(sc, obstacles=(ell,))
+    sc_ell = dataclasses.replace(sc, obstacles=(ell,), steering=offset)
     se = build_controller(sc_ell, robot).steering[0]
     a = np.asarray(ell.semi_axes)
     lac = NdLac(c + a * g, c - a * g, "skew", c + a * dirs, labels, 0.5 * R, 0.05, g=g,

@@ -31,9 +31,9 @@ from vpf_sym.control.symbolic import (
 from vpf_sym.scenario import load_scenario
 from vpf_sym.scenario.check import check_scenario
 
-# Same formulas in the same order (the drift's Jdot dq is the numeric code's own central
-# difference, which for these robots is bit-identical in SX), so the gap is op-order rounding
-# (~1e-14 measured); 1e-12 is the bound and leaves a 100x margin.
+# Same formulas in the same order (the drift's Jdot dq is exact on both sides: Pinocchio's
+# classical acceleration at ddq = 0 vs ca.jtimes of the SX Jacobian, equal to rounding), so the
+# gap is op-order rounding (~1e-14 measured); 1e-12 is the bound, a 100x margin.
 REL_TOL = 1e-12
 # A pointwise-vs-uniform gap this large is far above rounding: the state exercises the law.
 EXERCISED = 1e-6

@@ -1,0 +1,231 @@
+"""CasADi SX twin of the N-D (N = 4) tabulated BEM band field of a box or ellipsoid (private).
+
+Mirrors, operation for operation, ``NdSpatialBandField._sample1`` (the single-point path that
+``ObstacleSteering.force`` takes in the control loop):
+
+* fold: ``sg_t = +-1`` (``x_t >= c_t``), ``z = c + |x - c|``;
+* chart of the orthant (:class:`~vpf_sym.control._orthant_chart.OrthantChart`): boxes
+  ``y = min(z, hi)``, ``w = z - y``; ellipsoids ``w = (z - c) / S``; the face ``i`` = the
+  first maximum of ``w`` (Python's ``max``: a chain of strict ``>``), the ``N - 1`` chart
+  coordinates ``u_j`` (``j != i`` in increasing order; slot ``t`` holds axis ``t`` if
+  ``t < i``, else ``t + 1``) and their analytic gradients ``g``;
+* ``q_n, e_n``: boxes outside (some ``w_t > 0``) from ``w``, inside from the region
+  (``_box_closest``); ellipsoids by the unrolled Newton solve
+  (:func:`~vpf_sym.control._sx_ellipse.ellipsoid_closest`);
+* piece selection and stencils per slot (``_weights1`` on the piece's uniform nodes; the piece
+  constants of the two candidate axes selected by exact ``if_else``), the graded level
+  coordinate ``_qmap1`` and the level stencil;
+* the tensor cubic Lagrange interpolation of the table ``F1`` (``V1n``; value and the ``N``
+  first derivatives) and ``F2`` (``V2n``, value), the unfold
+  ``grad V1n = F_s s' e + sum_t F_t (g_t * sg)``, ``Q_n = -grad / |grad|`` and the N-D LAC
+  (:func:`~vpf_sym.control._sx_fields.nd_lac`, foot point along ``Q_n`` as the numeric
+  ``_lac_eval``).
+
+Table entries are data: one CasADi ``linear`` interpolant per table over the flat spatial node
+index ``((i n + a_0) n + a_1) n + a_2`` evaluated at integers (weights exactly 0 and 1, so the
+output is the entry itself), with the ``nq`` levels of that node as its vector output; the four
+levels of the stencil are then picked by exact ``if_else`` chains. The ``4^N`` block is
+contracted level axis first (64 + 64 four-term dot products for ``N = 4``), so the SX graph
+stays small (~10^4 nodes) and the difference to the numeric ``einsum`` is the rounding of the
+summation order only.
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import casadi as ca
+import numpy as np
+
+from vpf_sym.control._sx_fields import (
+    SymbolicUnsupportedError,
+    _box_closest,
+    _weights1,
+    clip,
+    nd_lac,
+    select,
+)
+from vpf_sym.control._sx_spatial import _dot, _pick, _qmap1
+from vpf_sym.control.fields import C_V1N
+from vpf_sym.control.obstacles import Box, Ellipsoid
+
+
+def _first_argmax(w: list) -> ca.SX:
+    """Index of the first maximum of ``w`` (``max(range(n), key=w.__getitem__)``)."""
+    best, i = w[0], ca.SX(0.0)
+    for k in range(1, len(w)):
+        take = w[k] > best
+        best = ca.if_else(take, w[k], best)
+        i = ca.if_else(take, float(k), i)
+    return i
+
+
+def _axis_terms(box: bool, w: list, y: list, wi, S: list, S_i, L: float, j: int):
+    """Chart coordinate ``u_j`` and the two nonzero entries ``(g_j, g_i)`` of its gradient
+    (the loop body of ``_sample1`` for one tangent axis ``j``)."""
+    if not box:
+        return w[j] / wi, 1.0 / wi / S[j], -w[j] / wi**2 / S_i
+    pos = w[j] > 0
+    den = w[j] ** 2 + wi**2
+    u = ca.if_else(pos, y[j] + L * ca.atan2(w[j], wi), y[j])
+    return u, ca.if_else(pos, L * wi / den, 1.0), ca.if_else(pos, -L * w[j] / den, 0.0)
+
+
+def _slot_stencil(br: list, cells: list, up, t: int, u):
+    """Stencil of slot ``t`` (axis ``t``, or ``t + 1`` when ``up``): first node index in the
+    padded table axis, weights and d/du weights (SX), as ``_sample1``'s per-axis block."""
+    flat = []  # (axis choice, piece) -> (b_k, h, cells_k, offset_k)
+    for j in (t, t + 1):
+        b, cl = br[j], cells[j]
+        for k in (0, 1):
+            flat.append((b[k], (b[k + 1] - b[k]) / cl[k], cl[k], cl[0] if k else 0))
+    b0 = ca.if_else(up, br[t + 1][0], br[t][0])
+    b1 = ca.if_else(up, br[t + 1][1], br[t][1])
+    b2 = ca.if_else(up, br[t + 1][2], br[t][2])
+    u = ca.fmin(ca.fmax(u, b0), b2)
+    k = ca.if_else(u >= b1, 1.0, 0.0)
+    case = 2.0 * ca.if_else(up, 1.0, 0.0) + k
+    bk, h, cl, off = (select(case, [f[r] for f in flat]) for r in range(4))
+    loc = (u - bk) / h
+    j0 = ca.fmin(ca.fmax(ca.floor(loc) - 1, 0.0), cl - 3)
+    ws, dws = _weights1(loc - j0 - 1)
+    return off + j0, ws, [d / h for d in dws]
+
+
+class _NdTable:
+    """Exact SX lookups of one table ``F`` (N, nmax^(N-1), nq) (levels fastest)."""
+
+    def __init__(self, F: np.ndarray, nmax: int, name: str):
+        self.nf, self.nnode, self.nq = F.shape
+        self.nmax = nmax
+        vals = np.ascontiguousarray(F, dtype=float).reshape(-1)
+        grid = [np.arange(self.nf * self.nnode, dtype=float)]
+        self.col = ca.interpolant(name, "linear", grid, vals)
+
+    def level_rows(self, face, starts: list, iq, weights: list) -> list:
+        """``{node: [sum_c F[face, node, iq + c] w[c] for w in weights]}`` over the ``4^(N-1)``
+        stencil nodes, in C order of the slot offsets (the level axis contracted first)."""
+        d1 = len(starts)
+        out = []
+        for offs in np.ndindex(*(4,) * d1):
+            flat = face
+            for t in range(d1):
+                flat = flat * self.nmax + (starts[t] + float(offs[t]))
+            col = self.col(flat)
+            lv = [_pick(iq, [col[b + c] for b in range(self.nq - 3)]) for c in range(4)]
+            out.append([_dot(lv, w) for w in weights])
+        return out
+
+
+def _contract(rows: list, W: list, dW: list | None):
+    """Contract the slot axes of ``rows`` (4^(N-1) nodes, each ``[value, d/ds]`` or
+    ``[value]``) with the slot weights ``W[t]`` (and d/du weights ``dW[t]``): the value, the
+    slot derivatives and ``d/ds`` (the latter two only when ``dW`` is given)."""
+    d1 = len(W)
+    # each entry: (derivative label, values over the remaining leading slots)
+    terms: list[tuple[str | int, list]] = [("v", [r[0] for r in rows])]
+    if dW is not None:
+        terms.append(("s", [r[1] for r in rows]))
+    for t in range(d1 - 1, -1, -1):  # last slot first
+        new: list[tuple[str | int, list]] = []
+        for lab, vals in terms:
+            groups = [vals[g * 4:(g + 1) * 4] for g in range(len(vals) // 4)]
+            new.append((lab, [_dot(g, W[t]) for g in groups]))
+            if dW is not None and lab == "v":
+                new.append((t, [_dot(g, dW[t]) for g in groups]))
+        terms = new
+    got: dict[str | int, ca.SX] = {lab: vals[0] for lab, vals in terms}
+    if dW is None:
+        return got["v"], None, None
+    return got["v"], [got[t] for t in range(d1)], got["s"]
+
+
+def nd_spatial_sample(fld, x, tag: str) -> SimpleNamespace:
+    """``NdSpatialBandField._sample1`` (N-D box or ellipsoid, dense table) at one point ``x``
+    (N,) SX: ``q``, ``Qn``, ``V2n``, ``V2t``, ``Qt``, ``chi_T``, ``eta`` (module docstring).
+
+    Raises:
+        SymbolicUnsupportedError: a table other than the dense ``(N, nmax^(N-1), nq)`` one.
+    """
+    ch = fld.chart
+    n = int(fld.dim)
+    nmax = int(ch.sizes.max())
+    box = ch.kind == "box"
+    if (getattr(fld, "F1", None) is None or np.ndim(fld.F1) != 3
+            or fld.F1.shape[:2] != (n, nmax ** (n - 1)) or ch.kind not in ("box", "ray")
+            or not isinstance(fld.region, Box if box else Ellipsoid)):
+        raise SymbolicUnsupportedError(
+            f"obstacle '{fld.region.name}': the {n}-D harmonic (BEM) field "
+            f"{type(fld).__name__} has no dense orthant table to twin; set [steering] "
+            "fields = \"distance\" to export this scenario")
+    c, hi, S = ch.c.tolist(), ch.hi.tolist(), ch.S.tolist()
+    br, cells = ch.breaks.tolist(), ch.cells.tolist()
+    L = float(ch.L)
+    rho, delta, dd = float(fld.rho), float(fld.delta), float(fld.delta_d)
+    sg = [ca.if_else(x[t] >= c[t], 1.0, -1.0) for t in range(n)]
+    z = [c[t] + ca.fabs(x[t] - c[t]) for t in range(n)]
+    y = [ca.fmin(z[t], hi[t]) for t in range(n)]
+    w = [z[t] - y[t] for t in range(n)] if box else [(z[t] - c[t]) / S[t] for t in range(n)]
+    if box:
+        out = w[0] > 0
+        for t in range(1, n):
+            out = ca.logic_or(out, w[t] > 0)
+        ss = w[0] * w[0]
+        for t in range(1, n):
+            ss = ss + w[t] * w[t]
+        dist = ca.sqrt(ss)
+        dsafe = ca.if_else(out, dist, 1.0)
+        d_in, e_in = _box_closest(fld.region, x)  # type: ignore[arg-type]
+        q = ca.if_else(out, dist, d_in) - rho
+        e = ca.if_else(out, ca.vertcat(*[sg[t] * w[t] / dsafe for t in range(n)]), e_in)
+    else:
+        from vpf_sym.control._sx_ellipse import ellipsoid_closest
+
+        q, e = ellipsoid_closest(fld.region, x)
+    i = _first_argmax(w)
+    wi = ca.fmax(_pick(i, w), 1e-300)
+    S_i = select(i, S)
+    per_axis = [_axis_terms(box, w, y, wi, S, S_i, L, j) for j in range(n)]
+    starts, W, dW, G = [], [], [], []
+    for t in range(n - 1):
+        up = i <= t  # slot t holds axis t + 1 from the face axis on
+        u_t, gj, gi = (ca.if_else(up, per_axis[t + 1][r], per_axis[t][r]) for r in range(3))
+        j_t = ca.if_else(up, float(t + 1), float(t))
+        G.append([ca.if_else(j_t == k, gj, ca.if_else(i == k, gi, 0.0)) for k in range(n)])
+        st, ws, dws = _slot_stencil(br, cells, up, t, u_t)
+        starts.append(st)
+        W.append(ws)
+        dW.append(dws)
+    s, ds_dq = _qmap1(q, 0.0, delta, float(fld.kappa1))
+    t1 = _NdTable(fld.F1, nmax, f"{tag}_v1n")
+    nq = t1.nq
+    us = s * (nq - 1)
+    iq = ca.fmin(ca.fmax(ca.floor(us) - 1, 0.0), nq - 4.0)
+    wq, dwq = _weights1(us - iq - 1)
+    rows = t1.level_rows(i, starts, iq, [wq, [v * (nq - 1) for v in dwq]])
+    v1, der, dsv = _contract(rows, W, dW)
+    k0 = dsv * ds_dq
+    grad = []
+    for kk in range(n):
+        g = k0 * e[kk]
+        for t in range(n - 1):
+            g = g + der[t] * G[t][kk] * sg[kk]
+        grad.append(g)
+    gn2 = grad[0] * grad[0]
+    for kk in range(1, n):
+        gn2 = gn2 + grad[kk] * grad[kk]
+    gn = ca.sqrt(gn2)
+    big = gn > 1e-12
+    gsafe = ca.if_else(big, gn, 1.0)
+    Qn = ca.if_else(big, -ca.vertcat(*grad) / gsafe, e)
+    t2 = _NdTable(fld.F2, nmax, f"{tag}_v2n")
+    s2 = _qmap1(q, dd, delta, float(fld.kappa2))[0]
+    nq2 = t2.nq
+    us2 = s2 * (nq2 - 1)
+    iq2 = ca.fmin(ca.fmax(ca.floor(us2) - 1, 0.0), nq2 - 4.0)
+    rows2 = t2.level_rows(i, starts, iq2, [_weights1(us2 - iq2 - 1)[0]])
+    ramp = clip(_contract(rows2, W, None)[0], 0.0, 1.0)
+    v2 = ca.if_else(q <= dd, 1.0, ca.if_else(q >= delta, 0.0, ramp))
+    v2t = clip(2.0 * v1 / C_V1N, 0.0, 1.0)
+    qt, chi, eta = nd_lac(fld, x, Qn, q)
+    return SimpleNamespace(q=q, Qn=Qn, V2n=v2, V2t=v2t, Qt=qt, chi_T=chi, eta=eta)
