@@ -244,29 +244,70 @@ def _print_eval(quick: bool) -> None:
     print(f"\nLoad average after: {os.getloadavg()[0]:.1f}.")
 
 
-def nd_solve(dim: int, res: int, points: int = 200) -> dict:
+def nd_solve(dim: int, res: int, points: int = 1000, numpy_points: int = 20) -> dict:
     """N-D shell 1 < r < 2: radial ``A + B r^(2-N)`` and ``Phi(x - x0)``, x0 inside the hole.
 
-    Times: assembly and LU solve of the radial problem (the fundamental one costs the same),
-    and evaluation of V at ``points`` mid-shell points.
+    Times: assembly + solve of the fundamental-solution problem (data with a live deviation
+    from the element constants; the radial one costs the same), and evaluation of V and grad V
+    at ``points`` points 1.1 < r < 1.9 at once by the compiled kernels (warm) and at the first
+    ``numpy_points`` of them by the NumPy path (``VPF_SYM_JIT=0``). Errors: max relative at
+    1.4 < r < 1.6 (200 points, the validation tests' set for N <= 5).
     """
+    from vpf_sym.bem import _fareval
+
     z = np.zeros(dim)
     dom = bem.Domain(outer=bem.sphere(z, 2.0, res), holes=[bem.sphere(z, 1.0, res)])
     sol = bem.solve(dom, dirichlet={"outer": 0.0, 0: 1.0})
     b = 1.0 / (1.0 - 2.0 ** (2 - dim))
-    p = shell_points(dim, points, 1.4, 1.6)
+    p = shell_points(dim, 200, 1.4, 1.6)
     exact = -b * 2.0 ** (2 - dim) + b * np.linalg.norm(p, axis=1) ** (2 - dim)
-    t0 = time.perf_counter()
     err = _rel(sol.potential(p), exact)
-    t1 = time.perf_counter()
     x0 = np.zeros(dim)
     x0[:2] = [0.3, -0.2]
     f = lambda q: bem.fundamental(q - x0)  # noqa: E731
+    t0 = time.perf_counter()
     fund = bem.solve(dom, dirichlet=f)
-    d = sol.diagnostics
-    return {"unknowns": dom.size, "assembly": d.assembly_seconds, "solve": d.solve_seconds,
-            "eval": (t1 - t0) / len(p), "error": err,
-            "fund_error": _rel(fund.potential(p), f(p))}  # fmt: skip
+    setup = time.perf_counter() - t0
+    q = shell_points(dim, points, 1.1, 1.9, seed=3)
+    fund.evaluate(q[:5])  # compile / load the kernels
+    t0 = time.perf_counter()
+    v1, g1 = fund.evaluate(q)
+    fast = (time.perf_counter() - t0) / len(q)
+    old = os.environ.get(_fareval.ENV_SWITCH)
+    os.environ[_fareval.ENV_SWITCH] = "0"
+    try:
+        t0 = time.perf_counter()
+        v0, g0 = fund.evaluate(q[:numpy_points])
+        slow = (time.perf_counter() - t0) / numpy_points
+    finally:
+        if old is None:
+            del os.environ[_fareval.ENV_SWITCH]
+        else:
+            os.environ[_fareval.ENV_SWITCH] = old
+    dev = max(_rel(v1[:numpy_points], v0), _rel(g1[:numpy_points], g0))
+    return {"unknowns": dom.size, "setup": setup, "fast": fast, "slow": slow, "dev": dev,
+            "error": err, "fund_error": _rel(fund.potential(p), f(p))}  # fmt: skip
+
+
+ND_CASES = [(4, 2), (4, 3), (4, 4), (5, 2), (5, 3), (5, 4), (6, 1), (6, 2), (6, 3)]
+
+
+def _print_nd(quick: bool) -> None:
+    print("\n## N-D shells, Dirichlet (max rel. error at 1.4 < r < 1.6)\n")
+    print("Evaluation of V and grad V at 1,000 points 1.1 < r < 1.9 at once: compiled kernels "
+          "(warm) and NumPy path (VPF_SYM_JIT=0, first 20 points; N = 6 res 3: 5); deviation = "
+          "max rel. difference of V and grad V between the two.\n")  # fmt: skip
+    print(
+        "| N | res | unknowns | assembly + solve [s] | eval compiled [us/pt] | "
+        "eval NumPy [us/pt] | speed-up | deviation | radial error | fundamental error |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for dim, res in [(4, 2)] if quick else ND_CASES:
+        r = nd_solve(dim, res, 50 if quick else 1000, 5 if quick or (dim, res) == (6, 3) else 20)
+        print(f"| {dim} | {res} | {r['unknowns']} | {r['setup']:.1f} | {r['fast'] * 1e6:.0f} | "
+              f"{r['slow'] * 1e6:.0f} | {r['slow'] / r['fast']:.0f}x | {r['dev']:.0e} | "
+              f"{r['error']:.1e} | {r['fund_error']:.1e} |")  # fmt: skip
+    print(f"\nLoad average after: {os.getloadavg()[0]:.1f}.")
 
 
 def large_shell(freq: int, method: str = "gmres") -> dict:
@@ -310,11 +351,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-peers", action="store_true", help="skip bempp-cl and panel-bie")
     ap.add_argument("--large", type=int, metavar="FREQ", default=0,
                     help="3-D shell only, 40 FREQ^2 unknowns (22: 19,360)")  # fmt: skip
+    ap.add_argument("--nd", action="store_true", help="N-D shells only (N = 4, 5, 6)")
     args = ap.parse_args(argv)
     print(f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}\n")  # fmt: skip
     if args.large:
         _print_large(args.large)
+        return 0
+    if args.nd:
+        _print_nd(args.quick)
         return 0
     freqs = [3] if args.quick else [4, 8, 11, 14, 18]
     pts3 = shell_points(3, 300 if args.quick else 1000, 1.2, 1.8)
@@ -349,15 +394,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"| {name} | {row['unknowns']} | {row['setup']:.3f} | {row['eval']:.3f} | "
                   f"{row['error']:.1e} |")  # fmt: skip
     _print_eval(args.quick)
-    print("\n## N-D shells, Dirichlet (max rel. error at 1.4 < r < 1.6)\n")
-    print("| N | resolution | unknowns | assembly [s] | solve [s] | evaluation [ms/point] | "
-          "radial error | fundamental-solution error |")  # fmt: skip
-    print("|---|---|---|---|---|---|---|---|")
-    cases = [(4, 2)] if args.quick else [(4, 2), (4, 3), (4, 4), (5, 2), (5, 3), (6, 1), (6, 2)]
-    for dim, res in cases:
-        r = nd_solve(dim, res, 50 if dim >= 6 else 200)
-        print(f"| {dim} | {res} | {r['unknowns']} | {r['assembly']:.1f} | {r['solve']:.2f} | "
-              f"{r['eval'] * 1e3:.0f} | {r['error']:.1e} | {r['fund_error']:.1e} |")  # fmt: skip
+    _print_nd(args.quick)
     return 0
 
 

@@ -56,6 +56,8 @@ def assemble(
     rowsum = np.isin(owner, [k for k, b in enumerate(bounds) if b.kind in ("triangles", "patches")])
     scale = log_scale(domain)
     q = max(max(b.quad_weights.shape[1] if b.quad_weights.size else 1 for b in bounds), 2)
+    if all(_collocation.fast_columns(b) for b in bounds):
+        q = 2  # compiled columns: no (rows x elements x rule points) work arrays
     step = max(1, BLOCK_ENTRIES // (n * q))
     all_pairs = {
         k: _collocation.near_pairs(b, nodes)
@@ -105,4 +107,6 @@ def assemble(
         k_blk[diag[0][rs], diag[1][rs]] -= k_blk[rs].sum(axis=1)
         a_mat[rows] = np.where(dirichlet[None, :], -s_blk, k_blk)
         rhs[rows] = s_blk[:, neu] @ fluxes[neu] - k_blk[:, dirichlet] @ values[dirichlet] + extra
+    for b in bounds:
+        _collocation.release(b)
     return a_mat, rhs

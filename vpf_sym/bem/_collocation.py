@@ -6,9 +6,18 @@ closed form on triangles (:mod:`._triangle`), with the refined tensor-Gauss rule
 the patch self-term of the single layer by the pyramid rule (:mod:`._patches`). The double-layer
 diagonal is set by the row-sum identity ``(1/2 + K) 1 = 0`` (Gauss's flux theorem, [17] with
 V = 1), exact for the continuous operator and cancelling most near-field quadrature error.
+
+Patches with an exact geometry of a known map (spheres, ellipsoids, boxes, the parallel
+surfaces of :mod:`._levelmaps`) assemble their columns in compiled kernels when numba is on
+(:func:`fast_columns`): the far rule (:func:`._jitpatch.far_columns`), the adaptive near rule
+and the known data's excess on the same pairs (:func:`._patch_quad._fast`), the same sums as
+the NumPy path to rounding, ~4x faster at N = 5 (measured: res 3, 19 s -> 5 s) and with work
+memory ``O(rows x elements)`` instead of ``O(rows x elements x rule points)``.
 """
 
 from __future__ import annotations
+
+import weakref
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -22,16 +31,26 @@ from vpf_sym.bem.green import sphere_area
 NEAR_FACTOR = {"triangles": 2.0, "patches": 2.5}  # accurate rule below this many sizes h
 # (patches: the adaptive rule may split pieces out to ~ETA sqrt(N-1) sizes, see _patch_quad)
 PAIR_CHUNK = 200_000  # (pair x rule point) entries per near-field work block
+DENSE_PAIRS = 50_000_000  # near-pair search by all distances up to this many (target, element)
+_RULES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # _column_rules cache
 
 
 def _near_pairs(b: Boundary, x: np.ndarray, factor: float) -> tuple[np.ndarray, np.ndarray]:
-    lists = cKDTree(b.nodes).query_ball_point(x, r=factor * b.h)
-    counts = np.fromiter((len(v) for v in lists), dtype=int, count=len(lists))
-    rows = np.repeat(np.arange(len(lists)), counts)
-    cols = np.fromiter((j for v in lists for j in v), dtype=int, count=int(counts.sum()))
     # per-element size (twice the side of a square of equal measure, >= the diameter of a
     # near-regular element): small elements next to big ones keep few near pairs
     size = np.minimum(2.0 * b.weights ** (1.0 / (b.dim - 1)), b.h)
+    if len(x) * b.size <= DENSE_PAIRS:  # all distances (fast when most pairs are near)
+        rad2 = (factor * size) ** 2
+        step = max(1, PAIR_CHUNK * 10 // (b.size * b.dim))  # ~16 MB of differences
+        parts = []
+        for lo in range(0, len(x), step):
+            d = x[lo : lo + step, None, :] - b.nodes[None]
+            r, c = np.nonzero(np.einsum("mni,mni->mn", d, d) < rad2)
+            parts.append((r + lo, c))
+        return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+    found = cKDTree(x).sparse_distance_matrix(cKDTree(b.nodes), factor * b.h, output_type="ndarray")
+    order = np.lexsort((found["j"], found["i"]))  # by target, then element
+    rows, cols = found["i"][order].astype(int), found["j"][order].astype(int)
     keep = np.linalg.norm(x[rows] - b.nodes[cols], axis=1) < factor * size[cols]
     return rows[keep], cols[keep]
 
@@ -119,6 +138,8 @@ def columns(
     With ``excess`` (see :func:`evaluate`), also returns its representation sum ``(m,)`` from the
     same kernel matrices (else None).
     """
+    if fast_columns(b):
+        return _fast_columns(b, sign, x, self_idx, excess)
     m, dim = x.shape
     n, q = b.quad_weights.shape
     nu = sign * b.point_normals().reshape(-1, dim)
@@ -161,6 +182,85 @@ def columns(
         k_mat[rows, cols] = k_near
     k_mat[rows[is_self], cols[is_self]] = 0.0
     return s_mat, k_mat, corr
+
+
+def fast_columns(b: Boundary) -> bool:
+    """True when :func:`columns` of ``b`` runs in compiled kernels (patches with an exact
+    geometry of a known map, numba on): its work memory is then ``O(rows x elements)``."""
+    geom = getattr(b, "geometry", None)
+    return b.kind == "patches" and geom is not None and _patch_quad._prepared(geom) is not None
+
+
+def _column_rules(b: Boundary, sign: float, excess: tuple | None) -> tuple:
+    """Kernel arguments of :func:`_fast_columns` (cached per boundary and data)."""
+    key = (sign, None if excess is None else id(excess))
+    per = _RULES.setdefault(b, {})
+    hit = per.get(key)
+    if hit is not None and hit[0] is excess:
+        return hit[1]
+    dim = b.dim
+    n = b.size
+    area = sphere_area(dim)
+    c = np.ascontiguousarray
+    far = (c(b.quad_points.transpose(1, 2, 0)), c(b.point_normals().transpose(1, 2, 0)),
+           c((b.quad_weights / area).T))  # fmt: skip
+    if excess is None:
+        ex: tuple = (np.empty((0, n)), np.empty((0, n)))
+        rule = None
+    else:
+        ex = (c(excess[0].T), c(excess[1].T))
+        rule = (np.concatenate([b.quad_points, b.near_points], axis=1),
+                np.concatenate([-b.quad_weights, b.near_weights], axis=1),
+                np.concatenate([b.point_normals(), b.point_normals(True)], axis=1),
+                np.concatenate([excess[0], excess[2]], axis=1),
+                np.concatenate([excess[1], excess[3]], axis=1))  # fmt: skip
+    args = (far, ex, rule)
+    per.clear()  # one data set at a time (the current solve)
+    per[key] = (excess, args)
+    return args
+
+
+def release(b: Boundary) -> None:
+    """Drops the cached kernel arguments of :func:`_column_rules` (end of an assembly)."""
+    _RULES.pop(b, None)
+
+
+def _fast_columns(b, sign, x, self_idx, excess):
+    """:func:`columns` by the compiled kernels: far rule (:func:`._jitpatch.far_columns`) and
+    the adaptive rule of :mod:`._patch_quad` on every pair it may split, the excess's near
+    rule minus its far rule on the same pairs (as :func:`_near_excess`)."""
+    m, dim = x.shape
+    n = b.size
+    excess = live_excess(excess)
+    (fy, fn, fw), (ef, ev), rule = _column_rules(b, sign, excess)
+    jit = _fareval.kernels("_jitpatch")
+    assert jit is not None
+    s_mat, k_mat, corr = np.empty((m, n)), np.empty((m, n)), np.zeros(m)
+    x = np.ascontiguousarray(x, dtype=float)
+    cuts = np.linspace(0, m, min(m, _fareval._threads()) + 1).astype(int)
+
+    def run(i: int) -> None:
+        lo, hi = cuts[i], cuts[i + 1]
+        jit.far_columns(x[lo:hi], fy, fn, fw, ef, ev, sign, s_mat[lo:hi], k_mat[lo:hi],
+                        corr[lo:hi])  # fmt: skip
+
+    _fareval.run_parallel(len(cuts) - 1, run)
+    geom = b.geometry
+    eta = _patch_quad.eta_nodes(dim)
+    rows, cols = _near_pairs(b, x, _patch_quad.reach(dim, eta))
+    is_self = cols == self_idx[rows]
+    res = _patch_quad._fast(geom, sign, x, rows, cols, False, eta, rule, adapt=~is_self)
+    assert res is not None
+    out, xout = res
+    keep = ~is_self
+    s_mat[rows[keep], cols[keep]] = out[keep, 0]
+    k_mat[rows[keep], cols[keep]] = out[keep, 1]
+    s_mat[rows[is_self], cols[is_self]] = b.self_single[cols[is_self]]
+    k_mat[rows[is_self], cols[is_self]] = 0.0
+    if excess is None:
+        return s_mat, k_mat, None
+    assert xout is not None
+    return s_mat, k_mat, corr + np.bincount(rows, xout[:, 0], minlength=m)
 
 
 def _near_excess(b, sign, x, rows, cols, excess) -> np.ndarray:
@@ -215,6 +315,23 @@ def evaluate(
             rule = None
             if excess is not None:
                 rule = (b.near_points, b.near_weights, b.point_normals(True), *excess[2:])
+            extra = _patch_quad.target_sums(
+                b.geometry,  # type: ignore[arg-type]
+                sign,
+                x,
+                near,
+                flux,
+                value,
+                gradient,
+                rule,
+                cache=cache,
+            )
+            if extra is not None:  # the near pairs by the compiled adaptive rule
+                val, grad = fast
+                val += extra[0]
+                if grad is not None and extra[1] is not None:
+                    grad += extra[1]
+                return val, grad
             return _add_near(b, sign, x, flux, value, gradient, near, rule, *fast)
     dim = x.shape[1]
     wq = b.quad_weights

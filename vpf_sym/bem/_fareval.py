@@ -1,6 +1,7 @@
 """Fast interior evaluation of [15]-[16]: compiled kernels when numba is installed.
 
-The compiled kernels (:mod:`._jitrules`, :mod:`._jit2d`) evaluate the same discrete sums as the
+The compiled kernels (:mod:`._jitrules`, :mod:`._jit2d`; the adaptive N-D patch rule is
+:mod:`._jitpatch`, called from :mod:`._patch_quad`) evaluate the same discrete sums as the
 NumPy paths of :mod:`._collocation`, :mod:`._panels2d` and :mod:`._close2d` (same rules, same
 near/far split), fused per target so that no ``(points x sources)`` array is formed: about
 1.5 ns per (target, rule point) pair in 3-D instead of ~10 passes over memory. They are used when
@@ -57,6 +58,18 @@ def _blocks(m: int, call: Callable[[int, int], None]) -> None:
         return
     with ThreadPoolExecutor(n) as pool:
         for fut in [pool.submit(call, lo, min(m, lo + BLOCK)) for lo in range(0, m, BLOCK)]:
+            fut.result()
+
+
+def run_parallel(count: int, call: Callable[[int], None]) -> None:
+    """``call(i)`` for ``i < count`` on up to ``_threads()`` threads (serial for one)."""
+    workers = min(_threads(), count)
+    if workers <= 1:
+        for i in range(count):
+            call(i)
+        return
+    with ThreadPoolExecutor(workers) as pool:
+        for fut in [pool.submit(call, i) for i in range(count)]:
             fut.result()
 
 

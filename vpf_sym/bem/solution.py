@@ -100,6 +100,9 @@ class Solution:
         about 10-20 us of CPU per point for V and grad V with 1,000 elements in 2-D and 3-D
         (10,000 points at once; the first call in a fresh environment compiles for a few
         seconds, then numba's disk cache is used); without it, the NumPy path (10-50x slower).
+        N >= 4 patches: the adaptive near rule is compiled too (:mod:`._jitpatch`), 10-40x
+        faster than NumPy (see ``benchmarks/bench_bem.py --nd``); cost grows with the number
+        of patches near a point, ms per point at N = 5, 6.
         ``VPF_SYM_JIT=0`` forces the NumPy path, ``VPF_SYM_THREADS`` caps the threads.
 
         Inside/outside is judged on the exact shapes (circle, sphere, ellipsoid, box, rounded

@@ -18,16 +18,22 @@ from vpf_sym import bem
 
 TOL = 1e-2  # issue 3 target for N = 4, 5, 6, both solutions
 # Measured (radial, fundamental): N=4 res 3 (432 unknowns) 1.1e-4 / 7.9e-3; N=5 res 3 (1,620)
-# 2.1e-3 / 1.07e-2; N=6 res 2 (768, 50 points) 4.5e-3 / 1.9e-2 (4.6e-2 on 100 points). The
-# fundamental-solution misses are the P0 density, not quadrature: a reference run with every
-# integral subdivided (eta 1.0, ~100x the cost) gives 4.7e-2 at N=6 on 100 points, and the error
-# falls at the P0 rate (test_convergence_rate). Recorded as strict xfails so that a fix shows up.
-POINTS = {6: 50}  # evaluation points by N (else 200): N=6 near-field evaluation ~0.15 s/point
-CASES = [(4, 3), (5, 3), (6, 2)]
+# 2.1e-3 / 1.07e-2, res 4 (5,120) - / 4.4e-3; N=6 res 2 (768, 50 points) 4.5e-3 / 1.9e-2
+# (4.6e-2 on 100 points), res 3 (5,832 unknowns, 174 s) 1.9e-2 on 100 points. The N=6 miss is
+# the P0 density, not quadrature: a reference run with every integral subdivided (eta 1.0, ~100x
+# the cost) gives 4.7e-2 at N=6 res 2 on 100 points, and at N=4 finer assembly rules (more
+# levels, more Gauss points, larger acceptance ratio) change no digit of the error. The nodal
+# flux error at the density's peak stalls (N=4: 2.2e-2 at res 3 and 4) while the interior error
+# falls at the P0 rate (test_convergence_rate). N=6 is recorded as a strict xfail.
+POINTS = {6: 50}  # evaluation points by N (else 200)
+RADIAL_CASES = [(4, 3), (5, 3), (6, 2)]
+# N=5 needs res 4 (5,120 unknowns, compiled assembly ~20 s on a loaded 2-core machine)
+FUNDAMENTAL_CASES = [(4, 3), (5, 4)]
+FUNDAMENTAL_XFAIL = (6, 2)  # see the TOL note
 # Convergence of the fundamental-solution error (P0 collocation: O(h^2) at interior points).
-# Measured slopes: N=4 res 2->4 3.3, N=5 res 2->3 3.1, N=6 res 1->2 3.2 (pre-asymptotic: the
+# Measured slopes: N=4 res 2->4 3.3, N=5 res 3->4 3.1, N=6 res 1->2 3.2 (pre-asymptotic: the
 # near-field of big patches improves faster than h^2). RATE_MIN allows 0.3 below the asymptotic 2.
-RATE_CASES = [(4, 2, 4), (5, 2, 3), (6, 1, 2)]
+RATE_CASES = [(4, 2, 4), (5, 3, 4), (6, 1, 2)]
 RATE_MIN = 1.7
 BOX_TOL = 1e-2  # N = 4 box hole, outer res 4, box res 4 (1,024 unknowns): measured 4.9e-3
 
@@ -64,23 +70,21 @@ def _fundamental_error(dim, res):
     return np.abs(sol.potential(p) - f(p)).max() / np.abs(f(p)).max()
 
 
-@pytest.mark.parametrize(("dim", "res"), CASES)
+@pytest.mark.parametrize(("dim", "res"), RADIAL_CASES)
 def test_shell_radial(dim, res):
     err = _radial_error(dim, res)
     assert err <= TOL, f"N={dim} res={res}: radial error {err:.2e}"
 
 
-@pytest.mark.parametrize(
-    ("dim", "res"),
-    [
-        (4, 3),
-        pytest.param(5, 3, marks=pytest.mark.xfail(
-            strict=True, reason="P0 error 1.07e-2 at 1,620 unknowns (see TOL note)")),
-        pytest.param(6, 2, marks=pytest.mark.xfail(
-            strict=True, reason="P0 error 1.9e-2 at 768 unknowns (see TOL note)")),
-    ],
-)  # fmt: skip
+@pytest.mark.parametrize(("dim", "res"), FUNDAMENTAL_CASES)
 def test_shell_fundamental(dim, res):
+    err = _fundamental_error(dim, res)
+    assert err <= TOL, f"N={dim} res={res}: fundamental-solution error {err:.2e}"
+
+
+@pytest.mark.xfail(strict=True, reason="N=6 P0 error 1.9e-2 at 768 and 5,832 unknowns (TOL note)")
+def test_shell_fundamental_6d():
+    dim, res = FUNDAMENTAL_XFAIL
     err = _fundamental_error(dim, res)
     assert err <= TOL, f"N={dim} res={res}: fundamental-solution error {err:.2e}"
 
