@@ -10,6 +10,10 @@ Run: ``python benchmarks/bench_certify.py [--quick] [--no-ur5]``.
    limit per bound (``--ur5-time``, default 200 s; ``inf m`` stops on its gap first). Its
    ``D^-1`` terms use the residual forms of ``quadform.py`` and ``sup (-phi_n)`` the closed
    form over the velocity ball of ``velocity_sup.py``.
+4. Tightness of that ``sup (-phi_n)`` enclosure on boxes of half-width ``h`` around the
+   worst state IPOPT finds (``--tightness``): the rigorous upper bound over the box, the
+   largest of 4000 sampled values in it, and the excess; it shows where branch-and-bound
+   spends its boxes (the excess must shrink like ``h^2``).
 
 The machine is shared: the load average is printed with the table (timings scale with it).
 """
@@ -69,6 +73,36 @@ def bench_scenario(name: str, max_time: float, rel_gap: float, sim: bool):
     return cert, wall, rows
 
 
+def phi_tightness(half_widths=(0.2, 0.1, 0.05, 0.025, 0.0125)):
+    """Markdown rows: the ``sup (-phi_n)`` enclosure of ur5-ball on boxes around its worst
+    state (module docstring, item 4)."""
+    from vpf_sym.certify.conditions import build_conditions
+    from vpf_sym.certify.estimate import optimize_sup
+    from vpf_sym.scenario import load_scenario
+    from vpf_sym.scenario.check import load_robot
+
+    sc = load_scenario("ur5-ball")
+    oc = build_conditions(sc, load_robot(sc), sc.obstacles[0], sc.certify.max_speed)
+    f = oc.cells[0].neg_phi.velocity_sup
+    lo, hi = oc.cells[0].roots(oc.delta_d)
+    runs = [(optimize_sup(f.function, lo[j], hi[j], n_starts=2, seed=j), j)
+            for j in range(lo.shape[0])]
+    opt, k = max(runs, key=lambda r: r[0].value)
+    x = opt.point
+    rng = np.random.default_rng(0)
+    rows = []
+    for h in half_widths:
+        blo, bhi = np.clip(x - h, lo[k], hi[k]), np.clip(x + h, lo[k], hi[k])
+        blo[0], bhi[0] = max(0.0, x[0] - h * oc.delta_d), min(oc.delta_d, x[0] + h * oc.delta_d)
+        t0 = time.perf_counter()
+        up = float(f.enclose(Interval(blo[None], bhi[None])).hi[0, 0])
+        dt = time.perf_counter() - t0
+        sampled = float(f.evaluate(blo + (bhi - blo) * rng.random((4000, blo.size))).max())
+        rows.append(f"| {h:g} | {up:.6g} | {sampled:.6g} | {(up - sampled) / up:.2%} "
+                    f"| {dt * 1e3:.0f} |")
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="rel gap 0.3, 10 s per bound")
@@ -76,8 +110,16 @@ def main() -> None:
     ap.add_argument("--no-paper", action="store_true", help="skip the paper scenario")
     ap.add_argument("--ur5-time", type=float, default=200.0,
                     help="time limit of each ur5 branch-and-bound [s]")
+    ap.add_argument("--tightness", action="store_true",
+                    help="only the ur5 sup(-phi_n) enclosure tightness table (item 4)")
     args = ap.parse_args()
     print(f"machine: {_machine()}; load average {os.getloadavg()[0]:.1f}\n")
+    if args.tightness:
+        print("| half-width h | rigorous bound over the box | sampled max | excess "
+              "| enclosure time [ms] |")
+        print("|---|---|---|---|---|")
+        print("\n".join(phi_tightness()))
+        return
     rate = throughput()
     print(f"| interval throughput (centred form + Jacobian, 6 inputs) | {rate:.0f} boxes/s |")
     print("|---|---|\n")

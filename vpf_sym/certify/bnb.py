@@ -40,6 +40,7 @@ __all__ = ["BoundResult", "maximize", "minimize"]
 # Relative weight of the plain (relative-width) criterion in the split score: breaks ties and
 # eventually splits coordinates the enclosures say little about.
 _WIDTH_WEIGHT = 1e-3
+_BATCH = 1024  # default boxes bisected per step
 
 
 @dataclass(frozen=True)
@@ -236,7 +237,7 @@ def maximize(
     abs_gap: float = 0.0,
     max_boxes: int = 2_000_000,
     max_time: float = 60.0,
-    batch: int = 1024,
+    batch: int | None = None,
     initial_points=None,
     progress: bool | None = None,
     desc: str = "branch-and-bound",
@@ -255,7 +256,9 @@ def maximize(
         abs_gap: or when ``bound - best_value <= abs_gap`` (useful when the sup is near 0).
         max_boxes: stop after bounding this many boxes.
         max_time: stop after this wall time [s].
-        batch: boxes bisected per vectorised step.
+        batch: boxes bisected per vectorised step (None: the function's ``bnb_batch``
+            attribute if it has one, else 1024; the ``D^-1`` forms ask for more, their
+            per-step overhead is larger).
         initial_points: (k, n) candidate points (e.g. from local optimisation) to seed
             ``best_value``.
         progress: show a tqdm bar (None: only on a terminal).
@@ -272,6 +275,8 @@ def maximize(
     if F.m != 1:
         raise InputError(f"f must have a scalar output, has {F.m} outputs")
     lower, upper = _roots(lower, upper, F.n)
+    if batch is None:
+        batch = int(getattr(F, "bnb_batch", _BATCH))
     if rel_gap < 0.0 or abs_gap < 0.0 or batch < 1 or max_boxes < 1:
         raise InputError("rel_gap and abs_gap must be >= 0, batch and max_boxes >= 1")
     search = _Search(F, _constraints(constraints, F.n), lower.min(axis=0), upper.max(axis=0))

@@ -110,9 +110,12 @@ def interval(lo, hi=None) -> Interval:
     return Interval(lo_arr, hi_arr)
 
 
-# Half an ulp of x is at most |x| 2^-53 (normal numbers); subtracting 1.5 |x| 2^-52 leaves room for
-# the rounding of the subtraction itself. The smallest subnormal covers subnormal x.
-_ULP_REL = 1.5 * 2.0**-52
+# Half an ulp of x is at most |x| 2^-53 (normal numbers). Multiplying by 1 -+ 2^-51 (both exact
+# floats) moves x by 4 |x| 2^-53, and the rounding of that product by at most |x| 2^-53 (1 + 2^-51)
+# back: the result stays beyond the exact value. Subtracting the smallest subnormal covers
+# subnormal x and 0.
+_REL = 2.0**-51
+_F_LO, _F_HI = 1.0 - _REL, 1.0 + _REL
 _TINY = 5e-324
 _MAX = np.finfo(float).max
 
@@ -120,37 +123,32 @@ _MAX = np.finfo(float).max
 def _down(x: np.ndarray) -> np.ndarray:
     """A lower bound of the exact value of a correctly rounded result ``x``.
 
-    ``x - (1.5 |x| 2^-52 + tiny)``: with ``|x - R| <= |x| 2^-53`` (half an ulp), the rounded
-    difference stays ``<= R`` (cheaper than ``np.nextafter``, which is ~10x slower). An
-    overflowed ``+inf`` becomes the largest float (the exact value may be finite).
+    ``min(x (1 - 2^-51), x (1 + 2^-51)) - tiny`` (that is ``x - 2^-51 |x| - tiny``, rounded
+    down; cheaper than ``np.nextafter``, and no ``inf - inf``). An overflowed ``+inf`` becomes
+    the largest float (the exact value may be finite). Callers ignore overflow flags.
     """
-    with np.errstate(invalid="ignore"):  # inf - inf: replaced just below
-        y = x - (np.abs(x) * _ULP_REL + _TINY)
-    if y.ndim:
-        np.copyto(y, _MAX, where=x == np.inf)
-    elif x == np.inf:
-        y = np.float64(_MAX)
-    return y
+    y = np.minimum(x * _F_LO, x * _F_HI)
+    y = y - _TINY
+    return np.minimum(y, _MAX)
 
 
 def _up(x: np.ndarray) -> np.ndarray:
     """An upper bound of the exact value of a correctly rounded result ``x`` (mirror of
     :func:`_down`)."""
-    with np.errstate(invalid="ignore"):
-        y = x + (np.abs(x) * _ULP_REL + _TINY)
-    if y.ndim:
-        np.copyto(y, -_MAX, where=x == -np.inf)
-    elif x == -np.inf:
-        y = np.float64(-_MAX)
-    return y
+    y = np.maximum(x * _F_LO, x * _F_HI)
+    y = y + _TINY
+    return np.maximum(y, -_MAX)
 
 
 def _clean(lo: np.ndarray, hi: np.ndarray) -> Interval:
     """Replace any NaN bound (``inf - inf``, ``inf / inf``) by the whole line."""
-    bad = np.isnan(lo) | np.isnan(hi)
-    if np.any(bad):
-        lo = np.where(bad, -_INF, lo)
-        hi = np.where(bad, _INF, hi)
+    with np.errstate(all="ignore"):
+        maybe = np.isnan(np.sum(lo) + np.sum(hi))  # NaN entries (or an inf - inf sum) only
+    if maybe:
+        bad = np.isnan(lo) | np.isnan(hi)
+        if np.any(bad):
+            lo = np.where(bad, -_INF, lo)
+            hi = np.where(bad, _INF, hi)
     return Interval(lo, hi)
 
 
@@ -184,13 +182,13 @@ def neg(a: Interval) -> Interval:
 
 def add(a: Interval, b: Interval) -> Interval:
     """``a + b``."""
-    with np.errstate(invalid="ignore"):
+    with np.errstate(all="ignore"):
         return _clean(_down(a.lo + b.lo), _up(a.hi + b.hi))
 
 
 def sub(a: Interval, b: Interval) -> Interval:
     """``a - b``."""
-    with np.errstate(invalid="ignore"):
+    with np.errstate(all="ignore"):
         return _clean(_down(a.lo - b.hi), _up(a.hi - b.lo))
 
 
@@ -211,11 +209,11 @@ def mul(a: Interval, b: Interval) -> Interval:
     overflowed lower bound to the largest float). Only ``[0, 0] * [+-inf, +-inf]`` gives four NaNs,
     which becomes the whole line.
     """
-    with np.errstate(invalid="ignore", over="ignore"):
+    with np.errstate(all="ignore"):
         p1, p2, p3, p4 = a.lo * b.lo, a.lo * b.hi, a.hi * b.lo, a.hi * b.hi
-    lo = np.fmin(np.fmin(p1, p2), np.fmin(p3, p4))
-    hi = np.fmax(np.fmax(p1, p2), np.fmax(p3, p4))
-    return _clean(_down(lo), _up(hi))
+        lo = np.fmin(np.fmin(p1, p2), np.fmin(p3, p4))
+        hi = np.fmax(np.fmax(p1, p2), np.fmax(p3, p4))
+        return _clean(_down(lo), _up(hi))
 
 
 def _contains_zero(b: Interval) -> np.ndarray:
@@ -224,10 +222,10 @@ def _contains_zero(b: Interval) -> np.ndarray:
 
 def div(a: Interval, b: Interval) -> Interval:
     """``a / b``; ``[-inf, inf]`` where ``b`` contains 0."""
-    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+    with np.errstate(all="ignore"):
         p1, p2, p3, p4 = a.lo / b.lo, a.lo / b.hi, a.hi / b.lo, a.hi / b.hi
-    lo = _down(np.minimum(np.minimum(p1, p2), np.minimum(p3, p4)))  # NaN (inf/inf) propagates
-    hi = _up(np.maximum(np.maximum(p1, p2), np.maximum(p3, p4)))
+        lo = _down(np.minimum(np.minimum(p1, p2), np.minimum(p3, p4)))  # NaN (inf/inf) stays
+        hi = _up(np.maximum(np.maximum(p1, p2), np.maximum(p3, p4)))
     zero = _contains_zero(b)
     lo = np.where(zero, -_INF, lo)
     hi = np.where(zero, _INF, hi)
@@ -236,7 +234,7 @@ def div(a: Interval, b: Interval) -> Interval:
 
 def inv(a: Interval) -> Interval:
     """``1 / a``; ``[-inf, inf]`` where ``a`` contains 0."""
-    with np.errstate(divide="ignore"):
+    with np.errstate(all="ignore"):
         lo = _down(1.0 / a.hi)
         hi = _up(1.0 / a.lo)
     zero = _contains_zero(a)
@@ -253,7 +251,7 @@ def _mig_mag(a: Interval) -> tuple[np.ndarray, np.ndarray]:
 def sq(a: Interval) -> Interval:
     """``a ** 2`` (tight: ``[0, ...]`` when ``a`` contains 0)."""
     mig, mag = _mig_mag(a)
-    with np.errstate(over="ignore"):
+    with np.errstate(all="ignore"):
         return Interval(np.maximum(_down(mig * mig), 0.0), _up(mag * mag))
 
 
@@ -265,8 +263,9 @@ def abs_(a: Interval) -> Interval:
 
 def sqrt(a: Interval) -> Interval:
     """``sqrt(a)`` over ``a`` restricted to ``[0, inf)`` (``sqrt`` is correctly rounded)."""
-    lo = np.maximum(_down(np.sqrt(np.maximum(a.lo, 0.0))), 0.0)
-    hi = _up(np.sqrt(np.maximum(a.hi, 0.0)))
+    with np.errstate(all="ignore"):
+        lo = np.maximum(_down(np.sqrt(np.maximum(a.lo, 0.0))), 0.0)
+        hi = _up(np.sqrt(np.maximum(a.hi, 0.0)))
     undefined = a.hi < 0.0
     return Interval(np.where(undefined, -_INF, lo), np.where(undefined, _INF, hi))
 

@@ -179,6 +179,10 @@ class _BoxData:
 class _InverseForm(IntervalFunction):
     """Shared machinery of the forms: centre data and the remainder factor ``kappa``."""
 
+    # boxes per branch-and-bound step: interval passes over ~1e4 instructions cost ~20 us of
+    # numpy overhead each, so larger batches are ~1.4x cheaper per box (bnb.maximize)
+    bnb_batch = 4096
+
     def __init__(self, z: ca.SX, D: ca.SX, vecs: list[ca.SX], name: str, sign: float,
                  Dq: tuple | None):
         if not D.is_square():
@@ -242,6 +246,26 @@ class _InverseForm(IntervalFunction):
         aG = np.abs(G)
         grow = np.einsum("bij,bjlz,bml->bz", aG, mag, aG)  # bnb multiplies by the width
         return _BoxData(Ms, G, vals[:, k * k:], Dm, self._vfun.enclose(box), kappa, grow, beta)
+
+    def _split_hint(self, box: Interval, main: Interval, up: np.ndarray, jac: Interval,
+                    d: _BoxData) -> Interval:
+        """A split heuristic (nb, 1, ny) in the form of a Jacobian (bnb multiplies by the
+        widths): the main part's slopes where the centred form dominates the overestimate,
+        the growth of ``G D G^T`` (``_data``) where the remainders do (in proportion)."""
+        assert d.split is not None
+        width = box.hi - box.lo
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            a = width * np.maximum(np.abs(jac.lo[:, 0, :]), np.abs(jac.hi[:, 0, :]))
+            b = width * np.where(d.split > 0, d.split, 0.0)
+            a = a / a.sum(axis=1, keepdims=True)
+            b = b / b.sum(axis=1, keepdims=True)
+            rem = up - main.hi[:, 0]
+            theta = rem / (rem + main.hi[:, 0] - main.lo[:, 0])
+            mix = np.where(np.isfinite(b), b, 0.0) * np.where(np.isfinite(theta), theta, 1.0)[
+                :, None] + np.where(np.isfinite(a), a, 0.0) * np.where(
+                np.isfinite(theta), 1.0 - theta, 0.0)[:, None]
+            g = np.where(width > 0, mix / np.where(width > 0, width, 1.0), 0.0)
+        return Interval(-g[:, None, :], g[:, None, :])
 
     def _finish(self, lo: np.ndarray, hi: np.ndarray, jac: Interval, data: _BoxData | None,
                 with_jacobian: bool):
@@ -398,4 +422,6 @@ class NormForm(_InverseForm):
         low = iv.sub(nrm, _pt(rad)).lo
         pos = np.where(low > 0.0, low, 0.0)
         lo = np.where(low > 0.0, iv.sq(_pt(pos)).lo, 0.0)
+        if with_jacobian:  # steer the splits toward the remainder where it dominates
+            jac = self._split_hint(box, Interval(main.lo[:, :1], main.hi[:, :1]), hi, jac, d)
         return self._finish(lo, hi, jac, d, with_jacobian)

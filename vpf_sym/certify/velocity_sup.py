@@ -5,24 +5,41 @@ MATH.md [7], [8a], joint space: with ``F_0(q) = u_g(q, 0) - g(q)``, the force is
 
 .. math::
 
-    -\\phi_n(q, v) = \\underbrace{-e_n^\\top D^{-1} F_0}_{A(q)} + b^\\top v
-        + v^\\top \\Bigl(\\sum_k w_k \\Gamma_k - H\\Bigr) v,\\qquad
-    w = D^{-1} e_n,\\quad b = K_d^\\top w,\\quad H = \\nabla^2 q_n \\succeq 0,
+    -\\phi_n(q, v) = \\underbrace{-e_n^\\top D^{-1} F_0}_{A(q)} + b^\\top v + v^\\top Q\\, v,\\qquad
+    w = D^{-1} e_n,\\quad b = K_d^\\top w,\\quad Q = \\sum_k w_k \\Gamma_k - H,
 
-and, over the ball ``|v| <= V`` (``H`` is positive semidefinite outside a convex obstacle, §3),
+``H = nabla^2 q_n``. The sup over the ball ``|v| <= V`` of ``b^T v + v^T Q v`` (a trust-region
+problem) is bounded in closed form. For any unit ``u`` with ``beta = u^T b > 0``, ``b_perp =
+(I - u u^T) b`` and ``lambda_+ >= max(lambda_max(Q), 0)``, every ``|v| <= V`` has
+``V - u^T v >= |d|^2 / (2V)`` with ``d = v - V u``, hence
 
 .. math::
 
-    \\sup_{|v|\\le V} -\\phi_n \\le A + V |b|
-        + V^2 \\Bigl\\|\\sum_k w_k\\Gamma_k\\Bigr\\|_F .
+    b^\\top v + v^\\top Q v \\le \\beta V + V^2 u^\\top Q u + (2V |Q u| + |b_\\perp|)\\,|d|
+        - \\Bigl(\\frac{\\beta}{2V} - \\lambda_+\\Bigr) |d|^2
+    \\le V|b| + V^2 u^\\top Q u + \\frac{(2V |Q u| + |b_\\perp|)^2}
+        {4 (\\beta / (2V) - \\lambda_+)}\\qquad (\\beta / (2V) > \\lambda_+),
 
-This removes the ``N + 1`` velocity parameters and their ``2N`` root boxes from
-branch-and-bound (for the ur5: 7 dimensions and 12 root boxes instead of 14 and 144). The value
-reported at a point is ``-phi_n(q, v*)`` at the state ``v* = V b / |b|``, a state of the set, so
-the best value found is attained; the bound exceeds it by at most
-``V^2 (lambda_max(sum_k w_k Gamma_k)_+ + ||sum_k w_k Gamma_k||_F - b^T (...) b / |b|^2 + |H|)``,
-small next to ``V |b|`` at the speeds of a band (ur5-ball: ~1 % of the sup). The ``D^-1`` terms
-use the residual identities of :mod:`~vpf_sym.certify.quadform`.
+and always ``<= V|b| + V^2 lambda_+`` (:func:`_trs_excess_up`; ``u`` = the direction of the
+midpoint of ``b`` over the box). With ``u = b / |b|`` the value attained at ``v = V u`` is
+``V|b| + V^2 u^T Q u``, so the relaxation is only ``V^2 |Q u|^2 / (|b| / (2V) - lambda_+)``
+(ur5 band: < 0.2 % of the sup on small boxes; the earlier bound ``V^2 ||sum_k w_k
+Gamma_k||_F`` cost ~5 % and did not shrink with the box). This removes the ``N + 1``
+velocity parameters and their ``2N`` root boxes from branch-and-bound (for the ur5: 7
+dimensions and 12 root boxes instead of 14 and 144).
+
+Over a box of ``y`` the ``D^-1`` terms use the residual identities of
+:mod:`~vpf_sym.certify.quadform`: ``w = D^-1 e_n = w_m + delta``, ``w_m = x* + M*(e - D x*)``,
+``|delta| <= rho = ||G^T|| kappa |G s|``. ``A + V |K_d^T w_m|`` and ``w_m`` are one centred
+form (first-order variations cancel), ``|b - K_d^T w_m| <= ||K_d^T G^T|| kappa |G s|``;
+``Q`` is enclosed as ``sum_k [w_k] [Gamma_k(q)] - [H]`` with ``[w] = [w_m] +- rho`` and the
+Christoffel matrices over the box of ``q`` (natural extensions: ``Q`` is multiplied by
+``V^2``), ``lambda_+`` by the spectral norm of ``[Q] - sigma I`` about the centre ``sigma``
+of the midpoint's spectrum (:func:`_lambda_max_up`).
+
+The value reported at a point is ``-phi_n(q, v*)`` at a state of the set: ``v*`` is
+``V b / |b|`` improved by three fixed-point steps ``v <- V (b + 2 Q v) / |b + 2 Q v|`` (the
+stationarity condition of the trust-region problem), so the best value found is attained.
 """
 
 from __future__ import annotations
@@ -43,13 +60,95 @@ from vpf_sym.certify.quadform import (
     _product_up,
     _pt,
     _s_residual,
+    _spectral_up,
     _sqrt_up,
 )
 from vpf_sym.certify.solve_form import _matmul
-from vpf_sym.certify.sx_interval import IntervalFunction, _check_box
+from vpf_sym.certify.sx_interval import IntervalFunction, SXIntervalEvaluator, _check_box
 from vpf_sym.exceptions import InputError
 
 __all__ = ["VelocityBallSup"]
+
+# fixed-point steps toward the maximiser of the trust-region problem (the attained value only)
+_TRS_STEPS = 3
+# relative slack for the float unit vector u of the trust-region bound (|u| = 1 and its
+# projector hold to ~10 eps = 2e-15)
+_SAFE = 1e-12
+_EPS = np.finfo(float).eps
+
+
+def _up(x) -> np.ndarray:
+    """``x`` rounded up (a value computed with a few roundings to nearest, relative error
+    below ``16 eps``)."""
+    x = np.asarray(x, float)
+    return x + np.abs(x) * 16 * _EPS + 5e-324
+
+
+def _down(x) -> np.ndarray:
+    """``x`` rounded down (mirror of :func:`_up`)."""
+    x = np.asarray(x, float)
+    return x - np.abs(x) * 16 * _EPS - 5e-324
+
+
+def _lambda_max_up(Q: Interval, eps: np.ndarray) -> np.ndarray:
+    """Upper bound of ``max(lambda_max(A), 0)`` over the symmetric ``A`` within ``eps``
+    (spectral norm) of the interval matrices ``Q`` (nb, n, n): ``lambda_max(A) <= sigma +
+    ||A - sigma I||_2`` for any ``sigma``, ``||.||_2 <= rho(|[Q] - sigma I|)``; ``sigma`` is
+    the centre of the spectrum of the midpoint matrix, so the bound is ``lambda_max`` plus
+    the widths. (A midpoint-radius variant, ``lambda_max(mid) + rho(rad)``, was no tighter
+    on the ur5 band: the widths dominate.)"""
+    n = Q.lo.shape[1]
+    mid = 0.5 * Q.lo + 0.5 * Q.hi
+    ok = np.all(np.isfinite(mid), axis=(1, 2))
+    mid = np.where(ok[:, None, None], 0.5 * (mid + np.swapaxes(mid, 1, 2)), 0.0)
+    ev = np.linalg.eigvalsh(mid)
+    sigma = 0.5 * ev[:, 0] + 0.5 * ev[:, -1]
+    shift = _pt(sigma[:, None, None] * np.eye(n))  # exact: sigma times 0 or 1
+    up = iv.add(_pt(sigma), _pt(_spectral_up(iv.sub(Q, shift)))).hi
+    up = iv.add(_pt(up), _pt(eps)).hi
+    return np.where(ok & ~np.isnan(up), np.maximum(up, 0.0), np.inf)
+
+
+def _dot_iv(a: Interval, u: np.ndarray) -> Interval:
+    """``a^T u`` (nb,) for interval vectors ``a`` (nb, n) and float vectors ``u``."""
+    t = iv.mul(a, _pt(u))
+    acc = Interval(t.lo[:, 0], t.hi[:, 0])
+    for i in range(1, a.lo.shape[1]):
+        acc = iv.add(acc, Interval(t.lo[:, i], t.hi[:, i]))
+    return acc
+
+
+def _trs_excess_up(b: Interval, Q: Interval, V: float) -> np.ndarray:
+    """Upper bound (nb,) of ``sup_{|v| <= V} (b^T v + v^T Q v) - V |b|`` over every ``b`` in
+    the interval vectors (nb, n) and symmetric ``Q`` in the interval matrices (nb, n, n).
+
+    The smaller of ``V^2 lambda_+`` and, with the float unit vector ``u = mid(b) / |mid(b)|``,
+    ``beta = u^T b``, ``lambda_+ >= max(lambda_max(Q), 0)`` and ``beta / (2V) > lambda_+``,
+    ``V^2 u^T Q u + (2V |Q u| + |P_u b|)^2 / (4 (beta / (2V) - lambda_+))`` (module
+    docstring; ``V beta <= V |b|``). ``inf`` where neither applies.
+    """
+    n = b.lo.shape[1]
+    lam = _lambda_max_up(Q, np.zeros(b.lo.shape[0]))
+    bc = 0.5 * b.lo + 0.5 * b.hi
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        u = bc / np.linalg.norm(bc, axis=1, keepdims=True)  # any unit vector is valid
+        u = np.where(np.isfinite(u), u, 0.0)
+        P = _pt(np.eye(n)[None] - u[:, :, None] * u[:, None, :])
+        # u is unit and P its projector up to ~10 eps: _SAFE covers that
+        bperp = _up(_norm_up(_imv(P, b)) + _SAFE * _norm_up(b))  # >= |P_u b|
+        Qu = _imv(Q, _pt(u))
+        qu = _up(_norm_up(Qu) * (1.0 + _SAFE))  # >= |Q u|
+        uqu = _dot_iv(Qu, u).hi
+        uqu = _up(uqu + _SAFE * np.abs(uqu))  # >= u^T Q u
+        blo = _dot_iv(b, u).lo
+        blo = _down(blo - _SAFE * np.abs(blo))  # <= u^T b
+        gapd = _down(_down(blo / (2.0 * V)) - lam)  # u^T b / (2V) - lambda_+
+        num = _up(_up(2.0 * V * qu) + bperp)
+        form = _up(_up(V * V * uqu) + _up(num * num / _down(4.0 * np.where(gapd > 0, gapd,
+                                                                           1.0))))
+        form = np.where((gapd > 0) & ~np.isnan(form), form, np.inf)
+        out = np.minimum(_up(V * V * lam), form)
+    return np.where(np.isnan(out), np.inf, out)
 
 
 class VelocityBallSup(_InverseForm):
@@ -60,7 +159,7 @@ class VelocityBallSup(_InverseForm):
         e_n: SX (n,) unit outward normal. D: SX (n, n) inertia ``D(q(y))``.
         F0: SX (n,) ``u_g(q, 0) - g(q)`` [N m]. kd: (n,) diagonal or (n, n) damping [N m s].
         coriolis: ``(q, v) -> c(q, v)`` SX (the robot's symbolic twin, quadratic in ``v``).
-        H: SX (n, n) ``nabla^2 q_n``, positive semidefinite (convex obstacle).
+        H: SX (n, n) ``nabla^2 q_n`` (symmetric; it enters ``Q`` exactly, no sign assumed).
         radius: ``V`` [rad/s], finite and > 0.
         Dq: ``(qs, D(qs), q)`` as for :class:`~vpf_sym.certify.quadform.RayleighForm`.
         name: function name.
@@ -89,22 +188,32 @@ class VelocityBallSup(_InverseForm):
         p = ca.vertcat(xs, y0, ca.vec(Ms))
         wm = xs + Ms @ (e_n - D @ xs)
         main = -(ca.dot(e_n, y0) + ca.dot(xs, F0 - D @ y0)) + V * ca.norm_2(K.T @ wm)
-        self._main = _ParamSX(y, p, main, f"{name}_main")
-        # sum_k w_k Gamma_k = 1/2 d^2 (w^T c(q, v)) / dv^2: one Hessian of a scalar
-        gw = ca.substitute(ca.hessian(ca.dot(wm, coriolis(q, vs)), vs)[0] / 2, vs,
-                           ca.DM.zeros(n))
-        self._aux = _ParamSX(y, p, ca.sumsqr(gw), f"{name}_aux")
-        # sqrt(sum_k ||Gamma_k||_F^2) enters a fourth-order term only: one bound over the hull
-        # of the q seen (cached)
+        # main and w_m in one centred form (the split heuristic uses the first row)
+        self._main = _ParamSX(y, p, ca.vertcat(main, wm), f"{name}_main")
+        # the Christoffel matrices Gamma_k(q) (symmetric, column-major (n, n, n)) over the
+        # box of q, and H over the box of y: natural extensions (they enter Q linearly)
+        qs = ca.SX.sym("qs", n)
         ws = ca.SX.sym("w", n)
-        gq = ca.substitute(ca.hessian(ca.dot(ws, coriolis(q, vs)), vs)[0] / 2, vs,
+        gq = ca.substitute(ca.hessian(ca.dot(ws, coriolis(qs, vs)), vs)[0] / 2, vs,
                            ca.DM.zeros(n))
-        self._gam = IntervalFunction(ca.Function(f"{name}_gamma", [y], [ca.vertcat(*[
-            ca.sumsqr(ca.substitute(gq, ws, ca.DM(np.eye(n)[:, k]))) for k in range(n)])]))
-        # the attained value: -phi_n at v* = V b / |b|
+        gam = ca.vertcat(*[ca.vec(ca.substitute(gq, ws, ca.DM(np.eye(n)[:, k])))
+                           for k in range(n)])
+        self._gam = SXIntervalEvaluator(ca.Function(f"{name}_gamma", [qs], [ca.densify(gam)]))
+        self._qy = IntervalFunction(ca.Function(f"{name}_q", [y], [q]))
+        self._H = IntervalFunction(ca.Function(f"{name}_H", [y], [ca.vec(H)]))
+
+        def quad(w):  # Q(w) = sum_k w_k Gamma_k - H = 1/2 d^2 (w^T c(q, v)) / dv^2 - H
+            return ca.substitute(ca.hessian(ca.dot(w, coriolis(q, vs)), vs)[0] / 2, vs,
+                                 ca.DM.zeros(n)) - H
+
+        # the attained value: -phi_n at v* (V b / |b| and fixed-point steps)
         w = ca.solve(D, e_n)
         b = K.T @ w
+        Q = quad(w)
         vstar = V * b / ca.norm_2(b)
+        for _ in range(_TRS_STEPS):
+            g = b + 2 * Q @ vstar
+            vstar = V * g / ca.norm_2(g)
         neg_phi = -ca.dot(w, F0 - K @ vstar - coriolis(q, vstar)) - ca.bilin(H, vstar, vstar)
         self.function = ca.Function(name, [y], [neg_phi])
         self._state = ca.Function(f"{name}_state", [y], [q, vstar])
@@ -131,9 +240,10 @@ class VelocityBallSup(_InverseForm):
         n, V, nb = self.k, self.radius, box.lo.shape[0]
         xs, y0 = _mv(d.Ms, d.cv[:, :n]), _mv(d.Ms, d.cv[:, n:])
         p = np.hstack([xs, y0, d.Ms.reshape(nb, -1, order="F")])
-        main, jac = self._main.enclose(box, p)
-        aux, _ = self._aux.enclose(box, p)
+        mw, jac = self._main.enclose(box, p)
         assert jac is not None
+        main = Interval(mw.lo[:, :1], mw.hi[:, :1])
+        jac = Interval(jac.lo[:, :1, :], jac.hi[:, :1, :])
         e = Interval(d.vecs.lo[:, :n], d.vecs.hi[:, :n])
         f0 = Interval(d.vecs.lo[:, n:], d.vecs.hi[:, n:])
         Gi = _pt(d.G)
@@ -142,20 +252,40 @@ class VelocityBallSup(_InverseForm):
         rf = _norm_up(_imv(Gi, iv.sub(f0, _imv(d.D, _pt(y0)))))
         s = _norm_up(_imv(Gi, _s_residual(d, r_e)))
         Gt = np.swapaxes(d.G, 1, 2)
-        kg = _norm_up(_matmul(_pt(np.broadcast_to(self._K.T, (nb, n, n)).copy()), _pt(Gt)))
-        gf = _norm_up(Gi)
-        gw = _sqrt_up(aux.hi[:, 0])
-        gk = self._gam.natural(box)  # ||Gamma_k||_F^2, k = 1..n
-        g2 = _sqrt_up(gk.hi.sum(axis=1) * (1.0 + 4.0 * (n + 1) * np.finfo(float).eps))
-        with np.errstate(invalid="ignore", over="ignore"):
+        Kt = _pt(np.broadcast_to(self._K.T, (nb, n, n)).copy())
+        kg = _norm_up(_matmul(Kt, _pt(Gt)))
+        gs = _spectral_up(_matmul(_pt(Gt), Gi))  # ||G^T||_2^2 (G^T G symmetric)
+        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+            eps_b = _product_up(kg, d.kappa, s)  # |b - b_m|
+            rho = _product_up(_sqrt_up(gs), d.kappa, s)  # |w - w_m|
+            rho = np.where(np.isnan(rho), np.inf, rho)
+            w = iv.add(Interval(mw.lo[:, 1:], mw.hi[:, 1:]),
+                       Interval(-rho[:, None], rho[:, None]))  # contains D^-1 e_n
+            quad = self._quad_bound(box, w, Kt)
             terms = [
                 _product_up(re, rf, d.kappa),  # -e^T D^-1 F0 beyond its main part
-                _product_up(V, kg, d.kappa, s),  # |K_d^T w| beyond |K_d^T w_m|
-                _product_up(V, V, gw),  # ||sum w_m Gamma||_F
-                _product_up(V, V, gf, d.kappa, s, g2),  # ||sum (w - w_m) Gamma||_F
+                _product_up(V, eps_b),  # |K_d^T w| beyond |K_d^T w_m|
+                quad,  # the trust-region bound beyond V |b|
             ]
             self.last_terms = terms
             up = main.hi[:, 0]
             for t in terms:
                 up = iv.add(_pt(up), _pt(t)).hi
+        if with_jacobian:
+            jac = self._split_hint(box, main, up, jac, d)
         return self._finish(np.full_like(up, -np.inf), up, jac, d, with_jacobian)
+
+    def _quad_bound(self, box: Interval, w: Interval, Kt: Interval) -> np.ndarray:
+        """Upper bound (nb,) of ``sup_{|v| <= V} (b^T v + v^T Q v) - V |b|`` over the boxes,
+        given an enclosure ``w`` (nb, n) of ``D^-1 e_n`` (module docstring)."""
+        n, V, nb = self.k, self.radius, box.lo.shape[0]
+        gam = self._gam(self._qy.natural(box))[0]  # (nb, n^3): Gamma_k, column-major
+        Hm = self._H.natural(box)
+        acc = iv.neg(Interval(Hm.lo.reshape(nb, n, n), Hm.hi.reshape(nb, n, n)))
+        for k in range(n):
+            g = Interval(gam.lo[:, k * n * n:(k + 1) * n * n].reshape(nb, n, n),
+                         gam.hi[:, k * n * n:(k + 1) * n * n].reshape(nb, n, n))
+            acc = iv.add(acc, iv.mul(Interval(w.lo[:, k, None, None], w.hi[:, k, None, None]),
+                                     g))
+        # acc contains Q = sum_k w_k Gamma_k - H; K_d^T w contains b
+        return _trs_excess_up(_imv(Kt, w), acc, V)

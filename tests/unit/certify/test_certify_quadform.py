@@ -165,9 +165,11 @@ def test_velocity_sup_bounds_every_state_of_the_ball(forms, vsup, h):
 
 
 def test_velocity_sup_is_tight_on_small_boxes(forms, vsup):
-    """Near a point the bound exceeds the attained value by the velocity relaxation only:
-    ``V^2 (||C_w||_F - v^T C_w v / V^2 + v^T H v / V^2)`` at ``v = v*``, ``C_w = sum w_k
-    Gamma_k`` (module docstring of velocity_sup), plus O(h^2)."""
+    """Near a point the bound exceeds the value attained at ``v = V u`` (``u = b / |b|``,
+    ``b = K_d D^-1 e_n``) by the trust-region relaxation only,
+    ``V^2 |Q u|^2 / (|b| / (2V) - lambda_+)`` with ``Q = sum_k w_k Gamma_k - H``
+    (module docstring of velocity_sup; ``lambda_+ <= |sigma| + ||Q - sigma I||_F``), plus
+    O(h^2); and the reported value (fixed-point velocity) is at least that attained value."""
     c = np.array([0.7, 1.1, -0.4])
     val = vsup.evaluate(c[None])[0, 0]
     up = vsup.enclose(Interval(c[None] - TIGHT_H, c[None] + TIGHT_H)).hi[0, 0]
@@ -179,10 +181,18 @@ def test_velocity_sup_is_tight_on_small_boxes(forms, vsup):
     Cw = np.array([[0.25 * (w @ np.array(cf(c, eye[i] + eye[j])).ravel()
                             - w @ np.array(cf(c, eye[i] - eye[j])).ravel())
                     for j in range(3)] for i in range(3)])  # polarisation: c is quadratic
-    v = np.array(vsup.state(c)["v"])
-    H = (eye - np.outer(e, e)) / CURV
-    relax = V_BALL**2 * np.linalg.norm(Cw) - v @ Cw @ v + v @ H @ v
-    assert val <= up <= val + relax + TIGHT_ABS, (val, up, relax)
+    Q = Cw - (eye - np.outer(e, e)) / CURV
+    b = KD * w
+    u = b / np.linalg.norm(b)
+    attained = _neg_phi(forms, c, V_BALL * u)
+    ev = np.linalg.eigvalsh(Q)
+    sigma = 0.5 * (ev[0] + ev[-1])
+    lam = max(abs(sigma) + np.linalg.norm(Q - sigma * eye), 0.0)
+    denom = np.linalg.norm(b) / (2 * V_BALL) - lam
+    assert denom > 0
+    relax = V_BALL**2 * np.sum((Q @ u) ** 2) / denom
+    assert attained - TIGHT_ABS <= val <= up <= attained + relax + TIGHT_ABS, (
+        attained, val, up, relax)
 
 
 def test_velocity_sup_rejects_bad_input(forms):
