@@ -21,6 +21,11 @@ ways, each handled here:
    ``phi0 - alpha2 k > 0`` alone is required.
 3. **Cut fades.** Within the smoothing width of ``rho_n`` (the repelling cut at ``xi_n``)
    ``|Q_t| < 1/2``: excluded (MATH.md §6: the chart has a cut there), and reported.
+4. **N-D (joint-space balls).** [11r] stays sampled (its acceleration form), and
+   :mod:`~vpf_sym.certify._nd_blac` adds the rigorous force form: no rest point in the whole
+   band off two small caps (round ``xi_r`` and round the source of the projected goal
+   direction), [11rF] where the LAC is on and [GT] where it is switched off. A bound that does
+   not reach > 0 within its time limit is reported as sampled, with the bound reached.
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from vpf_sym.certify import _nd_blac
 from vpf_sym.control._pointwise import EPS_KEY
 from vpf_sym.exceptions import CertificationError
 
@@ -354,9 +360,16 @@ def lac_conditions(scenario, robot, oc, b: dict, g: dict, info: dict, a2_req: fl
     elif info["field"].lac is not None and hasattr(info["field"], "curve"):
         notes.append(f"{name}: Gamma_T condition not bounded rigorously (joint-space cells)")
     elif info["field"].dim != 2:
-        notes.append(f"{name}: N-D BLAC is sampled only ([11r]); the switch-off region Gamma_T "
-                     f"is not certified (LAC-off rest states: drift toward xi_r >= "
-                     f"{chk['min_mu_off']:.3g}; the partition's rollouts classify them)")
+        nd = _nd_blac.nd_rest_problem(scenario, robot, oc, info["field"], g)
+        if nd is None:
+            notes.append(f"{name}: N-D BLAC is sampled only ([11r]): the rigorous rest-point "
+                         "check covers joint-space balls with the projected-goal LAC; the "
+                         "switch-off region Gamma_T is not certified (LAC-off rest states: "
+                         f"drift toward xi_r >= {chk['min_mu_off']:.3g})")
+        else:
+            nd_conds, nd_notes = _nd_blac.nd_conditions(nd, name, b, opts)
+            conds.extend(nd_conds)
+            notes.extend(nd_notes)
     return conds, notes
 
 

@@ -18,11 +18,13 @@ of :func:`vpf_sym.control.gains.lac_gain`; no floor on ``V2t``). If the scenario
 gains, those are checked instead (uniform ``alpha1'`` unless they carry ``alpha1_eps``). BLAC
 conditions (:func:`~vpf_sym.certify.blac.lac_conditions`): [11] ``inf_Gamma (alpha2 B - |f_t|) >
 0`` and the force form [12F], rigorous; [11r] ``Xi_dot < 0`` at the rest levels with the built
-LAC, sampled; [GT] no rest point where the LAC is off (``Gamma_T``), rigorous (2-D task space).
+LAC, sampled; [GT] no rest point where the LAC is off (``Gamma_T``), rigorous (2-D task space;
+N-D joint-space balls: [11rF] and [GT] in force form, :mod:`~vpf_sym.certify._nd_blac`).
 The declared speeds are assumptions: a closed-loop simulation with the checked gains
-measures the largest field speed in the band, and the certificate is VOID if it exceeds
-``v_bar``. A default (not user-declared) speed that is exceeded is refined to 1.25 x the speed
-seen and the certificate redone (at most twice), with a note.
+(:mod:`~vpf_sym.certify._speed_check`, with the controller's compiled SX twin) measures the
+largest field speed in the band, and the certificate is VOID if it exceeds ``v_bar``. A
+default (not user-declared) speed that is exceeded is refined to 1.25 x the speed seen and the
+certificate redone (at most twice), with a note.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ import casadi as ca
 import numpy as np
 
 from vpf_sym.certify import blac as _blac
+from vpf_sym.certify._speed_check import speed_check as _speed_check
 from vpf_sym.certify.bnb import maximize
 from vpf_sym.certify.certificate import Bound, Certificate, Condition
 from vpf_sym.certify.conditions import ObstacleConditions, build_conditions
@@ -162,8 +165,10 @@ def _bounds(oc: ObstacleConditions, opts) -> dict[str, Bound]:
     for cell in oc.cells:
         z_state, y_state = _state_fns(oc, cell)
         yl, yh = cell.roots(oc.delta_d)
+        # bounded squared: the gap g of the norm is the gap 1 - (1 - g)^2 of its square
+        sq = dict(tight, rel_gap=1.0 - (1.0 - tight["rel_gap"]) ** 2)
         coup.append(_three_ways(cell.coupling, yl, yh, "max", "sup norm(P_n Lambda^-1 e_n)",
-                                y_state, abs_gap=(tight["rel_gap"] * m_scale) ** 2, **tight))
+                                y_state, abs_gap=(tight["rel_gap"] * m_scale) ** 2, **sq))
         if cell.blac_ft is not None and cell.blac_B is not None:
             gl, gh = cell.roots(0.0)
             y = ca.SX.sym("y", gl.shape[1])
@@ -363,31 +368,3 @@ def certify(scenario, margin: float | None = None, *, rel_gap: float = 0.1,
     if use_cache:
         _CACHE[key] = cert
     return cert
-
-
-def _speed_check(scenario, robot, cert: Certificate, ocs) -> dict:
-    """Simulate with the checked gains; the largest field speed seen in each band."""
-    from vpf_sym.sim import simulate
-
-    if scenario.steering.gains_dict() is None:
-        sim_sc = dataclasses.replace(
-            scenario, steering=dataclasses.replace(scenario.steering, gains="certified"))
-        _CACHE[(sim_sc, None, 0.1, 60.0, True)] = cert  # what the controller will ask for
-    else:
-        sim_sc = scenario
-    res = simulate(sim_sc, seed=0, trajectory=True, robot=robot)
-    tr = res.trajectory
-    if tr is None:  # pragma: no cover - asked for above
-        raise CertificationError("the simulation returned no trajectory")
-    seen, ok = {}, True
-    for i, (name, oc) in enumerate(ocs.items()):
-        band = tr.clearance[:, i] < oc.rho + oc.delta
-        speeds = [0.0]
-        for q, dq in zip(tr.q[band], tr.dq[band], strict=True):
-            J = np.eye(q.size) if scenario.space == "joint" else robot.jacobian(
-                q, scenario.frame)[: scenario.field_dim]
-            speeds.append(float(np.linalg.norm(J @ dq)))
-        seen[name] = max(speeds)
-        ok &= seen[name] <= oc.v_bar
-    return {"max_speed_seen": seen, "ok": bool(ok), "penetrated": bool(res.metrics.penetrated),
-            "reached": bool(res.metrics.reached), "sampled_every": float(scenario.sim.dt_output)}
