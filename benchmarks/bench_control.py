@@ -19,7 +19,8 @@ ellipsoid, against its own solve). The distance-based ``Q_n = e_n`` differs from
 one by up to 0.45 (median 0.10) for that box, 0.08 (median 0.03) for the ellipsoid.
 
 Prints Markdown tables. Run: ``python benchmarks/bench_control.py`` (``--quick``: a smoke run
-at a coarse BEM resolution).
+at a coarse BEM resolution; ``--nd 5 6``: only the harmonic 5-D / 6-D fields, see
+``_nd_table``: ~10 min for N = 5, ~3 min for N = 6 on the loaded test machine).
 """
 
 from __future__ import annotations
@@ -146,10 +147,60 @@ def _time(ctrl, q, n, repeats=5):
     return best
 
 
+def _nd_table(dims: list[int]) -> None:
+    """Harmonic N-D fields (N = 5, 6; sparse-grid tables): build time, BEM evaluations, time
+    per single-point sample, and accuracy against a direct evaluation of the same BEM
+    solution at 150 band points with 0.15 <= q_n/delta <= 0.85 (band 0.3, inner 0.12)."""
+    from vpf_sym.control import _spatial_nd
+    from vpf_sym.control.fields import C_V1N
+    from vpf_sym.control.obstacles import Box, Ellipsoid
+
+    print("\n| harmonic N-D field | build [s] | BEM points | sample [us] | V1n err / C mean, "
+          "max | Q_n err [deg] mean, max | e_n err [deg] mean |")
+    print("|---|---|---|---|---|---|---|")
+    ax = (0.5, 0.4, 0.45, 0.35, 0.3, 0.4)
+    for n in dims:
+        cases = [(f"{n}-D ellipsoid", Ellipsoid((0.0,) * n, ax[:n]), 0.0)]
+        if n == 5:
+            cases.append((f"{n}-D box", Box((-0.15,) * n, (0.15, 0.2, 0.1, 0.15, 0.25)), 0.03))
+        for name, reg, rho in cases:
+            t = time.perf_counter()
+            f = _spatial_nd.build_nd_field(reg, 0.3, 0.12, rho)
+            build = time.perf_counter() - t
+            rng = np.random.default_rng(7)
+            c = np.asarray(getattr(reg, "center", np.zeros(n)))
+            d = rng.normal(size=(150, n))
+            d /= np.linalg.norm(d, axis=1)[:, None]
+            qs, lo, hi = rng.uniform(0.15, 0.85, 150) * 0.3, np.zeros(150), np.full(150, 9.0)
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                up = reg.signed_distance(c + mid[:, None] * d) - rho > qs
+                hi, lo = np.where(up, mid, hi), np.where(up, lo, mid)
+            x = c + (0.5 * (lo + hi))[:, None] * d
+            v, g = f.sol_v1n.evaluate(x, gradient=True)
+            qb = -g / np.linalg.norm(g, axis=1)[:, None]
+            ev = np.abs(f.V1n(x) - v) / C_V1N
+            aq = np.degrees(np.arccos(np.clip(np.sum(f.Qn(x) * qb, axis=1), -1, 1)))
+            ae = np.degrees(np.arccos(np.clip(np.sum(reg.closest(x)[2] * qb, axis=1), -1, 1)))
+            f.sample(x[:1])
+            t = time.perf_counter()
+            for k in range(100):
+                f.sample(x[k : k + 1])
+            us = (time.perf_counter() - t) / 100 * 1e6
+            print(f"| {name} | {build:.0f} | {f.diagnostics['bem_points']} | {us:.0f} | "
+                  f"{ev.mean():.1e}, {ev.max():.1e} | {aq.mean():.2f}, {aq.max():.1f} | "
+                  f"{ae.mean():.2f} |")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="few repetitions (smoke run)")
+    ap.add_argument("--nd", type=int, nargs="*", default=None, metavar="N",
+                    help="only the harmonic N-D field table for these N (5, 6; minutes each)")
     args = ap.parse_args(argv)
+    if args.nd is not None:
+        _nd_table(args.nd or [5])
+        return 0
     n = 20 if args.quick else 2000
     print(f"machine: {platform.machine()} {platform.processor() or ''} "
           f"python {platform.python_version()}\n")

@@ -147,10 +147,14 @@ def _interp(F: np.ndarray, ch: OrthantChart, face, u, cols, s, deriv: bool = Tru
     blk = F.reshape(-1)[idx]  # (m, 4, ..., 4)
     W.append(wq)
     DW.append(dwq * (nq - 1))
-    letters = "abcdefghij"[: d1 + 1]
-    spec = "m" + letters + "," + ",".join("m" + a for a in letters) + "->m"
-    val = np.einsum(spec, blk, *W)
+    # one axis at a time with (value, derivative) weight rows: (m, 2, ..., 2) at the end
+    # (a (d1 + 2)-operand einsum per derivative is ~10x slower at N = 6)
+    R = blk
+    for w, dw in zip(W, DW, strict=True):
+        rows = np.stack([w, dw], axis=1) if deriv else w[:, None, :]
+        R = np.einsum("ma...,mra->m...r", R, rows)
+    R = R.reshape(m, -1)
     if not deriv:
-        return val, None, None
-    ders = [np.einsum(spec, blk, *(W[:t] + [DW[t]] + W[t + 1:])) for t in range(d1 + 1)]
-    return val, np.stack(ders[:d1], axis=1), ders[d1]
+        return R[:, 0], None, None
+    ders = [R[:, 1 << (d1 - t)] for t in range(d1 + 1)]  # axis t set to its derivative row
+    return R[:, 0], np.stack(ders[:d1], axis=1), ders[d1]

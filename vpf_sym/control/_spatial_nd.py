@@ -23,6 +23,28 @@ carry the Dirichlet values exactly, so ``F`` is constant on Gamma and Gamma_delt
 ``grad V1n = F_s s'(q) e_n`` there: ``Q_n = e_n`` (Hopf) to rounding, which the PPC stopping
 argument needs. Inside, ``grad V1n = F_s s' e_n + sum_j F_j grad u_j`` (analytic chart
 gradients). Table size ``N * n^(N-1) * levels`` (n = nodes per orthant axis).
+
+N = 5, 6. The tensor table would need ``N n^(N-1)`` BEM evaluations per level (84,035 at
+N = 6, each a near-singular representation sum of ~20 ms there), so the tables are filled
+from a sparse grid (``SPARSE[N]``, combination technique of :mod:`._sparse_table`) on the
+same nodes: N = 5 level 4 (481 of 2401 nodes per face and level), N = 6 level 3 (311 of
+16,807). The end levels stay exact, so ``Q_n = e_n`` on Gamma and Gamma_delta as at N = 4.
+Meshes (``MESH_CELLS``): ellipsoids 2 cells per facet axis (160 / 384 patches per surface);
+boxes 3 cells per facet axis with the edges on cell boundaries (810 patches at N = 5; 2916 at
+N = 6 exceeds ``MAX_PATCHES``, so 6-D boxes keep the distance fallback: a coarser mesh whose
+patches straddle the edges gave BEM values near Gamma too poor for a decreasing table).
+Accuracy against a direct evaluation of the same BEM solution at band points with
+0.15 <= q_n/delta <= 0.85 (``benchmarks/bench_control.py --nd 5 6``):
+5-D ellipsoid ``V1n`` mean 5.9e-4 C, max 2.6e-3 C, ``Q_n`` mean 0.4 deg, max 2.9 deg (the
+distance field's ``e_n``: mean 2.3 deg); 5-D box (level 4) mean 1.5e-3 C, max 2.1e-2 C,
+``Q_n`` mean 1.9 deg, max 41 deg (``e_n``: mean 17 deg); 6-D ellipsoid mean 2.9e-3 C, max
+3.2e-2 C, ``Q_n`` mean 1.8 deg, max 12 deg (``e_n``: mean 2.5 deg). Closer to Gamma than
+~0.15 delta the coarse patch BEM's own near-field evaluation is unreliable at these meshes
+(the direct evaluation there is off by tens of degrees), so neither is checked there.
+6-D closed loop (script, once): ur5 with an ellipsoid (semi-axes 0.3-0.35, band 0.3) in joint
+space on the ur5-ball PD path: VPF reaches (error 1.9e-3 at 60 s, no penetration), SPF
+stalls (error 1.52). Build times (load 3-8 on 2 cores, compiled N-D BEM): 5-D ellipsoid
+~0.5-2 min, 5-D box ~8 min, 6-D ellipsoid ~3 min.
 """
 
 from __future__ import annotations
@@ -45,17 +67,27 @@ from vpf_sym.bem.shapes import _patches_boundary
 from vpf_sym.control._ellipsoid import ellipsoid_nearest1
 from vpf_sym.control._grid import _weights1
 from vpf_sym.control._orthant_chart import OrthantChart, _interp
+from vpf_sym.control._sparse_table import combine, sparse_mask
 from vpf_sym.control._spatial import GRADING, _qlevels, _qmap, _qmap1
 from vpf_sym.control.fields import C_V1N, BandField, FieldSample, NdLac, _NdLacMixin
 from vpf_sym.control.obstacles import Box, Ellipsoid, Region
 from vpf_sym.exceptions import BemError
 
-MAX_DIM = 4  # largest N validated (tests); beyond, bands.py keeps the distance fallback
+MAX_DIM = 6  # largest N validated (tests); beyond, bands.py keeps the distance fallback
 MAX_PATCHES = 1500  # BEM patches per surface beyond which bands.py keeps the fallback (dense
 # LU of 2 x 1500 unknowns and the table's representation sums: several minutes per obstacle)
-MESH_H = 1.0  # BEM: flat cell size / delta (boxes)
-MESH_ARC = 1  # BEM: cells per rounded-edge arc (boxes)
-MESH_CELLS = 3  # BEM: cells per cube-facet axis (ellipsoids)
+MESH_H = 1.0  # BEM, N = 4: flat cell size / delta (boxes)
+MESH_ARC = 1  # BEM, N = 4: cells per rounded-edge arc (boxes)
+MESH_H_HIGH = 2.0  # BEM, boxes N >= 5: flat cell size / delta (one flat cell per axis up to
+# sides of 2 delta; longer boxes get more cells, and beyond MAX_PATCHES the fallback)
+MESH_CELLS = {4: 3, 5: 2, 6: 2}  # BEM: cells per cube-facet axis (ellipsoids; boxes N >= 5)
+BOX_ALIGNED = {5: True, 6: True}  # boxes N >= 5: 3 cells per facet axis, edges on cell
+# boundaries (True: 810 patches per surface at N = 5, 2916 at N = 6, which exceeds
+# MAX_PATCHES, so 6-D boxes keep the fallback), or MESH_CELLS[N] cells with patches across
+# the edges (False: 384 at N = 6, but the BEM values near Gamma are then too poor: a 6-D box
+# table failed the decrease check, step +0.21)
+SPARSE = {4: None, 5: 4, 6: 3}  # table fill: None = every node, L = sparse grid of total
+# level L (_sparse_table); N = 5: 481 of 2401 nodes per face and level, N = 6: 311 of 16807
 TABLE_FLAT = 3  # table: cells on the flat half-axis (boxes) / per ray piece (ellipsoids)
 TABLE_ARC = 3  # table: cells on the arc piece (boxes); >= 3 for a cubic stencil
 NQ = 7  # table levels across [0, delta] (V1n)
@@ -192,8 +224,7 @@ class NdSpatialBandField(_NdLacMixin, BandField):
         iq = min(max(math.floor(us) - 1, 0), nq - 4)
         wq, dwq = _weights1(us - iq - 1)
         W2.append(np.array([wq, [v * (nq - 1) for v in dwq]]))
-        R = np.einsum(f"{abc},{','.join(ch + ch.upper() for ch in abc)}->{abc.upper()}",
-                      F1[tuple(sl) + (slice(iq, iq + 4),)], *[m.T for m in W2]).ravel()
+        R = _contract(F1[tuple(sl) + (slice(iq, iq + 4),)], W2).ravel()
         v1 = float(R[0])
         der = [float(R[1 << (n - 1 - t)]) for t in range(n)]  # one derivative per axis
         grad = (der[-1] * ds_dq) * e
@@ -212,7 +243,7 @@ class NdSpatialBandField(_NdLacMixin, BandField):
             iq2 = min(max(math.floor(us2) - 1, 0), nq2 - 4)
             ws = [m[0] for m in W2[:-1]] + [np.array(_weights1(us2 - iq2 - 1)[0])]
             blk2 = F2[tuple(sl) + (slice(iq2, iq2 + 4),)]
-            v2 = float(np.einsum(f"{abc}," + ",".join(abc) + "->", blk2, *ws))
+            v2 = float(_contract(blk2, [w[None] for w in ws]).ravel()[0])
             v2 = min(max(v2, 0.0), 1.0)
         qa = np.array([q])
         qt, chi, eta = self._lac_eval(x, Qn, qa)
@@ -235,15 +266,41 @@ class NdSpatialBandField(_NdLacMixin, BandField):
         return FieldSample(q, Qn, v2, v2t, qt, chi, eta)
 
 
+def _contract(blk: np.ndarray, W: list) -> np.ndarray:
+    """``R[a, b, ...] = sum blk[i, j, ...] W[0][a, i] W[1][b, j] ...`` for a (4,)^k block and
+    (r, 4) weight rows, one axis at a time (a single k-operand einsum is ~100x slower at
+    k = 6)."""
+    R = blk
+    for w in W:
+        R = np.tensordot(R, w, axes=([0], [1]))  # contracted axis leaves, new axis at the end
+    return R
+
+
 def patch_count(region: Region, delta: float, rho: float) -> int:
     """BEM patches of the outer level surface (the largest) that :func:`build_nd_field` uses."""
     n = region.dim
-    if isinstance(region, Box):
+    if isinstance(region, Box) and (n == 4 or BOX_ALIGNED.get(n, True)):
         counts, _ = rounded_box_counts(np.asarray(region.lower, float),
                                        np.asarray(region.upper, float), rho + delta,
-                                       MESH_H * delta, MESH_ARC)
+                                       (MESH_H if n == 4 else MESH_H_HIGH) * delta, MESH_ARC)
         return int(sum(2 * np.prod(np.delete(counts, k)) for k in range(n)))
-    return 2 * n * MESH_CELLS ** (n - 1)
+    return 2 * n * MESH_CELLS.get(n, 2) ** (n - 1)
+
+
+def _box_surface(lo: np.ndarray, hi: np.ndarray, r: float, n: int, h: float):
+    """N >= 5: the box inflated by ``r``. ``BOX_ALIGNED[N]``: as at N = 4, edges on cell
+    boundaries, flat cells of size <= ``h`` and one cell per arc (>= 3 cells per axis: 810
+    patches per surface at N = 5, 2916 at N = 6). Else ``MESH_CELLS[N]`` uniform cells per
+    facet axis with the flat fraction ``b_j`` chosen so that the map's speed is the same on
+    the flat part and on the arc (a patch may straddle the edge)."""
+    if BOX_ALIGNED.get(n, True):
+        counts, b = rounded_box_counts(lo, hi, r, h, MESH_ARC)
+        return _patches_boundary(n, counts, RoundedBoxMap(lo, hi, r, b),
+                                 RoundedBoxLevel(lo, hi, r))
+    half = 0.5 * (hi - lo)
+    b = half / (half + r * np.pi / 4)
+    return _patches_boundary(n, np.full(n, MESH_CELLS[n]), RoundedBoxMap(lo, hi, r, b),
+                             RoundedBoxLevel(lo, hi, r))
 
 
 def _chart_and_maps(region: Region, delta: float, rho: float):
@@ -259,6 +316,8 @@ def _chart_and_maps(region: Region, delta: float, rho: float):
                           np.tile([TABLE_FLAT, TABLE_ARC], (n, 1)))
 
         def surf(q: float):
+            if n > 4:
+                return _box_surface(lo, hi, rho + q, n, MESH_H_HIGH * delta)
             counts, b = rounded_box_counts(lo, hi, rho + q, MESH_H * delta, MESH_ARC)
             return _patches_boundary(n, counts, RoundedBoxMap(lo, hi, rho + q, b),
                                      RoundedBoxLevel(lo, hi, rho + q))
@@ -270,15 +329,19 @@ def _chart_and_maps(region: Region, delta: float, rho: float):
                           breaks, np.tile([TABLE_FLAT, TABLE_FLAT], (n, 1)))
 
         def surf(q: float):
-            return _patches_boundary(n, np.full(n, MESH_CELLS), ParallelEllipsoidMap(c, ax, q),
+            return _patches_boundary(n, np.full(n, MESH_CELLS[n]), ParallelEllipsoidMap(c, ax, q),
                                      ParallelEllipsoidLevel(c, ax, q))
         return ch, surf, float(np.min(ax) ** 2 / np.max(ax))
     raise TypeError(f"no N-D BEM chart for {type(region).__name__}")  # pragma: no cover
 
 
-def _table(sol, ch: OrthantChart, levels: np.ndarray, v_first: float) -> np.ndarray:
+def _table(sol, ch: OrthantChart, levels: np.ndarray, v_first: float,
+           sparse: int | None = None, stats: dict | None = None) -> np.ndarray:
     """``F`` (N, nmax^(N-1), nq): the BEM solution at the chart nodes (zero padded); the end
-    levels get the Dirichlet values exactly."""
+    levels get the Dirichlet values exactly. ``sparse = L``: evaluate only the sparse grid of
+    total level ``L`` and fill the rest by the combination technique
+    (:mod:`~vpf_sym.control._sparse_table`); ``None``: every node. ``stats["bem_points"]``
+    is increased by the number of representation-formula evaluations."""
     n = ch.dim
     nmax = int(ch.sizes.max())
     nq = len(levels)
@@ -293,6 +356,10 @@ def _table(sol, ch: OrthantChart, levels: np.ndarray, v_first: float) -> np.ndar
             tuple(np.stack(np.meshgrid(*[np.arange(ch.sizes[j]) for j in cols],
                                        indexing="ij"), axis=0).reshape(n - 1, -1)),
             (nmax,) * (n - 1))
+        if sparse is not None:
+            keep = sparse_mask([int(ch.sizes[j]) for j in cols],
+                               [int(ch.cells[j][0]) for j in cols], sparse).ravel()
+            u, full = u[keep], full[keep]
         for kq in range(1, nq - 1):
             pts.append(ch.points(i, u, float(levels[kq])))
             where.append((i, full, kq))
@@ -301,10 +368,20 @@ def _table(sol, ch: OrthantChart, levels: np.ndarray, v_first: float) -> np.ndar
     keys = np.round((x - ch.c) / scale * 1e9).astype(np.int64)
     _, first, inv = np.unique(keys, axis=0, return_index=True, return_inverse=True)
     vals = sol.represent(x[first], gradient=False)[0][inv.ravel()]  # nodes inside the band
+    if stats is not None:
+        stats["bem_points"] = stats.get("bem_points", 0) + len(first)
     pos = 0
     for i, full, kq in where:
         out[i, full, kq] = vals[pos: pos + len(full)]
         pos += len(full)
+    if sparse is not None:
+        for i in range(n):
+            cols = [j for j in range(n) if j != i]
+            blk = out[i].reshape((nmax,) * (n - 1) + (nq,))
+            sub = blk[tuple(slice(0, int(ch.sizes[j])) for j in cols)]
+            blk[tuple(slice(0, int(ch.sizes[j])) for j in cols)] = combine(
+                sub, [ch.nodes(j) for j in cols], [int(ch.cells[j][0]) for j in cols], sparse)
+        out[..., 0], out[..., -1] = v_first, 0.0
     return out
 
 
@@ -328,8 +405,9 @@ def build_nd_field(region: Region, delta: float, delta_d: float, rho: float,
     sol2 = bem.solve(bem.Domain(outer=gd, holes=[gdd]), dirichlet={"outer": 0.0, "holes": 1.0})
     t1 = time.perf_counter()
     kappa2 = kappa + delta_d
-    F1 = _table(sol1, ch, _qlevels(NQ, 0.0, delta, kappa), C_V1N)
-    F2 = _table(sol2, ch, _qlevels(NQ2, delta_d, delta, kappa2), 1.0)
+    sparse, stats = SPARSE.get(region.dim), {"bem_points": 0}
+    F1 = _table(sol1, ch, _qlevels(NQ, 0.0, delta, kappa), C_V1N, sparse, stats)
+    F2 = _table(sol2, ch, _qlevels(NQ2, delta_d, delta, kappa2), 1.0, sparse, stats)
     steps = np.diff(F1, axis=-1)
     live = np.any(F1[..., 1:-1] != 0, axis=-1)  # padded entries are all zero
     worst = float(np.max(steps[live])) if np.any(live) else -1.0
@@ -342,6 +420,7 @@ def build_nd_field(region: Region, delta: float, delta_d: float, rho: float,
         "fields": f"harmonic (BEM, {region.dim}-D)",
         "unknowns": (sol1.diagnostics.unknowns, sol2.diagnostics.unknowns),
         "table": tuple(F1.shape), "table_values": int(F1.size + F2.size), "bem_solves": 2,
+        "sparse_level": sparse, "bem_points": stats["bem_points"],
         "worst_step": worst, "solve_seconds": t1 - t0,
         "table_seconds": time.perf_counter() - t1,
     }

@@ -17,15 +17,18 @@ boxes and ellipsoids in 3-D and N-D field spaces: ``"harmonic"`` (the default, M
 ``"distance"`` builds :class:`~vpf_sym.control.fields.OffsetBandField` (``Q_n = e_n``, linear
 ramps: not harmonic, no build cost). Both use the same ``Gamma`` (the box inflated by
 ``ROUNDING * delta``, or the ellipsoid), so clearances, bands and the certifier's geometry do
-not depend on the choice. N = 4 boxes and ellipsoids get the BEM fields of
-:mod:`~vpf_sym.control._spatial_nd` (tabulated on a folded orthant chart, ~1-2 min to build on
-a loaded machine) unless the box needs more than ``_spatial_nd.MAX_PATCHES`` BEM patches per
-surface (a band narrow for the box). Those and N > 4 (``_spatial_nd.MAX_DIM``) boxes and
-ellipsoids have no harmonic field yet: with ``"harmonic"`` they fall back to the distance-based
-field with a :class:`FieldFallbackWarning` (an error would make every N-D box scenario fail by
-default; the fallback keeps what the steering law and its stopping argument need, ``Q_n = e_n``
-on Gamma exactly and magnitudes that go continuously from 1 to 0 across the band, and its
-``repr`` says it is not harmonic). 2-D fields and balls (any N) are harmonic for either value,
+not depend on the choice. N = 4, 5 boxes and N = 4, 5, 6 ellipsoids get the BEM fields of
+:mod:`~vpf_sym.control._spatial_nd` (tabulated on a folded orthant chart; the N = 5, 6 tables
+are filled from a sparse grid of BEM evaluations, :mod:`~vpf_sym.control._sparse_table`).
+Build times on the loaded 2-core test machine: N = 4 ~1-2 min, N = 5 ellipsoid ~0.5-2 min,
+N = 5 box ~8 min, N = 6 ellipsoid ~3 min. A box that needs more than
+``_spatial_nd.MAX_PATCHES`` BEM patches per surface (every 6-D box: 2916; a 4-D band narrow
+for the box) and N > 6 (``_spatial_nd.MAX_DIM``) boxes and ellipsoids have no harmonic
+field: with ``"harmonic"`` they fall back to the distance-based field with a
+:class:`FieldFallbackWarning` (an error would make every such scenario fail by default; the
+fallback keeps what the steering law and its stopping argument need, ``Q_n = e_n`` on Gamma
+exactly and magnitudes that go continuously from 1 to 0 across the band, and its ``repr``
+says it is not harmonic). 2-D fields and balls (any N) are harmonic for either value,
 and share one cache entry.
 """
 
@@ -57,15 +60,15 @@ FILLET = 2.0  # reentrant-corner fillet radius / delta (> 1: chart covers the ba
 
 FIELD_KINDS = ("harmonic", "distance")  # values of the scenario key [steering] fields
 
-NO_HARMONIC_ND = (f"harmonic fields of N > {ND_MAX_DIM} boxes/ellipsoids (or of N = 4 ones "
-                  f"needing > {ND_MAX_PATCHES} BEM patches per surface: band narrow for the "
-                  "box) are not built: distance-based")
+NO_HARMONIC_ND = (f"harmonic fields of N > {ND_MAX_DIM} boxes/ellipsoids (or of boxes "
+                  f"needing > {ND_MAX_PATCHES} BEM patches per surface: every 6-D box, or a "
+                  "4-D band narrow for the box) are not built: distance-based")
 
 FIELD_CACHE: dict[tuple, BandField] = {}
 
 
 class FieldFallbackWarning(UserWarning):
-    """Harmonic fields were asked for where none are built (N > 4 boxes and ellipsoids)."""
+    """Harmonic fields were asked for where none are built (N > 6, or 6-D boxes)."""
 
 
 def clear_cache() -> None:

@@ -96,15 +96,16 @@ def test_bad_fields_argument_is_one_line_input_error():
 
 
 def test_nd_harmonic_falls_back_to_distance_with_a_warning_and_says_so(fake_builds):
-    # N = 5: harmonic N-D fields are built for N <= _spatial_nd.MAX_DIM = 4 only
-    box5 = Obstacle("box", 0.2, lower=(0.0,) * 5, upper=(0.5, 0.4, 0.3, 0.6, 0.2), name="box5")
-    with pytest.warns(bands.FieldFallbackWarning, match="box5.*not built.*fields = \"distance\""):
-        f = bands.band_field(box5, 5)
+    # N = 7: harmonic N-D fields are built for N <= _spatial_nd.MAX_DIM = 6 only
+    box5 = Obstacle("box", 0.2, lower=(0.0,) * 7, upper=(0.5, 0.4, 0.3, 0.6, 0.2, 0.3, 0.4),
+                    name="box7")
+    with pytest.warns(bands.FieldFallbackWarning, match="box7.*not built.*fields = \"distance\""):
+        f = bands.band_field(box5, 7)
     assert isinstance(f, OffsetBandField) and f.note == bands.NO_HARMONIC_ND
     assert "not harmonic" in repr(f) and bands.NO_HARMONIC_ND in repr(f)
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # the explicit choice is silent
-        g = bands.band_field(box5, 5, "distance")
+        g = bands.band_field(box5, 7, "distance")
     assert g.note == "" and "not harmonic" in repr(g) and bands.NO_HARMONIC_ND not in repr(g)
     assert fake_builds == [] and _spatial.SpatialBandField is not None
 

@@ -291,12 +291,17 @@ def test_nd_harmonic_field_matches_a_finer_direct_bem_solve(built):
 
 
 def test_what_is_not_built_keeps_the_distance_fallback_with_a_warning():
-    """N = 5, and an N = 4 box whose band is narrow for its size (too many BEM patches)."""
-    box5 = Obstacle("box", 0.3, lower=(0.0,) * 5, upper=(0.5, 0.4, 0.3, 0.6, 0.2), name="box5")
+    """N = 7 (beyond MAX_DIM), an N = 4 box whose band is narrow for its size and a 6-D box
+    (too many BEM patches)."""
+    box7 = Obstacle("box", 0.3, lower=(0.0,) * 7, upper=(0.5, 0.4, 0.3, 0.6, 0.2, 0.3, 0.4),
+                    name="box7")
     wide = Obstacle("box", 0.05, lower=(0.0,) * 4, upper=(1.0, 1.0, 1.0, 1.0), name="wide4")
     reg = bands.band_region(wide, 4)
     assert S.patch_count(reg, 0.05, bands.ROUNDING * 0.05) > S.MAX_PATCHES
-    for obs, dim in ((box5, 5), (wide, 4)):
+    box6 = Obstacle("box", 0.3, lower=(0.8, -1.2, 0.8, -1.7, -1.7, -0.2),
+                    upper=(1.2, -0.8, 1.2, -1.3, -1.3, 0.2), name="box6")  # 2916 patches
+    assert S.patch_count(bands.band_region(box6, 6), 0.3, 0.03) > S.MAX_PATCHES
+    for obs, dim in ((box7, 7), (wide, 4), (box6, 6)):
         with pytest.warns(bands.FieldFallbackWarning, match=f"{obs.name}.*not built"):
             f = bands.band_field(obs, dim)
         assert isinstance(f, OffsetBandField) and f.note == bands.NO_HARMONIC_ND
