@@ -310,6 +310,40 @@ def _print_nd(quick: bool) -> None:
     print(f"\nLoad average after: {os.getloadavg()[0]:.1f}.")
 
 
+P1_CASES = [(4, 2, 0), (4, 2, 1), (4, 3, 0), (4, 3, 1), (4, 4, 0), (5, 2, 1), (5, 4, 0),
+            (6, 2, 0), (6, 2, 1), (6, 3, 0)]  # fmt: skip
+
+
+def nd_order(dim: int, res: int, order: int) -> dict:
+    """Shell fundamental-solution problem with P0 (order 0) or P1 (order 1) patch densities:
+    unknowns, assembly + solve time, max rel. error at 1.4 < r < 1.6 (50 points at N = 6, else
+    200: the validation tests' sets)."""
+    z = np.zeros(dim)
+    dom = bem.Domain(outer=bem.sphere(z, 2.0, res), holes=[bem.sphere(z, 1.0, res)])
+    x0 = np.zeros(dim)
+    x0[:2] = [0.3, -0.2]
+    f = lambda q: bem.fundamental(q - x0)  # noqa: E731
+    t0 = time.perf_counter()
+    sol = bem.solve(dom, dirichlet=f, order=order)
+    setup = time.perf_counter() - t0
+    rng = np.random.default_rng(dim)  # as tests/validation/bem/test_bem_nd.py
+    m = 50 if dim == 6 else 200
+    u = rng.normal(size=(m, dim))
+    p = u / np.linalg.norm(u, axis=1, keepdims=True) * rng.uniform(1.4, 1.6, m)[:, None]
+    err = _rel(sol.potential(p), f(p))
+    return {"unknowns": sol.diagnostics.unknowns, "setup": setup, "error": err}
+
+
+def _print_order(quick: bool) -> None:
+    print("\n## N-D shells, fundamental solution: P0 against P1 patch densities\n")
+    print("| N | res | order | unknowns | assembly + solve [s] | max rel. error |")
+    print("|---|---|---|---|---|---|")
+    for dim, res, order in [(4, 2, 0), (4, 2, 1)] if quick else P1_CASES:
+        r = nd_order(dim, res, order)
+        print(f"| {dim} | {res} | P{order} | {r['unknowns']} | {r['setup']:.1f} | "
+              f"{r['error']:.2e} |")  # fmt: skip
+
+
 def large_shell(freq: int, method: str = "gmres") -> dict:
     """The 3-D shell at ``40 freq^2`` unknowns (freq 22: 19,360), with peak memory (issue 3).
 
@@ -360,6 +394,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.nd:
         _print_nd(args.quick)
+        _print_order(args.quick)
         return 0
     freqs = [3] if args.quick else [4, 8, 11, 14, 18]
     pts3 = shell_points(3, 300 if args.quick else 1000, 1.2, 1.8)
@@ -395,6 +430,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"{row['error']:.1e} |")  # fmt: skip
     _print_eval(args.quick)
     _print_nd(args.quick)
+    _print_order(args.quick)
     return 0
 
 

@@ -69,7 +69,7 @@ def _key_to_indices(domain: Domain, key) -> list[int]:
             )
         return [int(key) + 1]
     for i, b in enumerate(domain.boundaries):
-        if key is b:
+        if key is b or getattr(b, "base", None) is key:  # P1 boundaries: their P0 base too
             return [i]
     raise InputError(f"boundary key {key!r} is not a boundary of this domain")
 

@@ -8,7 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from vpf_sym._validate import as_points
-from vpf_sym.bem import _collocation, _nystrom2d, _panels2d
+from vpf_sym.bem import _collocation, _nystrom2d, _p1solve, _panels2d
+from vpf_sym.bem._p1patch import P1Boundary
 from vpf_sym.bem.domain import Domain
 from vpf_sym.exceptions import InputError
 
@@ -141,6 +142,8 @@ class Solution:
                 v, g = _nystrom2d.evaluate(
                     b, sign, p, flux, value, self.log_scale, gradient, k == 0, origin
                 )
+            elif isinstance(b, P1Boundary):
+                v, g = _p1solve.evaluate(b, sign, p, flux, value, gradient)
             elif b.kind == "panel2d":
                 v, g = _panels2d.evaluate(b, sign, p, flux, value, self.log_scale, gradient, origin)
             else:

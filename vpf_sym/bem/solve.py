@@ -13,7 +13,8 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse.linalg as spla
 
-from vpf_sym.bem import _assembly
+from vpf_sym.bem import _assembly, _p1solve
+from vpf_sym.bem._p1patch import p1_boundary
 from vpf_sym.bem.bc import node_data
 from vpf_sym.bem.domain import Domain
 from vpf_sym.bem.solution import Diagnostics, Solution
@@ -44,7 +45,9 @@ def _gmres(a: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, int]:
     return inv_diag * y, count[0]
 
 
-def solve(domain: Domain, dirichlet=None, neumann=None, method: str = "auto") -> Solution:
+def solve(
+    domain: Domain, dirichlet=None, neumann=None, method: str = "auto", order: int = 0
+) -> Solution:
     """Solve Laplace's equation in ``domain`` with the given boundary conditions.
 
     Args:
@@ -54,6 +57,10 @@ def solve(domain: Domain, dirichlet=None, neumann=None, method: str = "auto") ->
             masks of mixed problems).
         neumann: ``dV/dnu`` with nu the outward normal of the domain, same forms.
         method: ``"lu"``, ``"gmres"`` or ``"auto"`` (LU up to 12,000 unknowns).
+        order: density degree on N >= 4 patch boundaries: 0 (piecewise constant, one unknown
+            per patch, the default) or 1 (discontinuous linear, N unknowns per patch, compiled
+            kernels only; see :mod:`._p1patch`). The solution's nodes are then the N
+            collocation points of every patch (``sol.domain`` is the refined domain).
 
     Returns:
         A :class:`~vpf_sym.bem.Solution`. With Neumann data only, V is fixed by a zero
@@ -67,6 +74,12 @@ def solve(domain: Domain, dirichlet=None, neumann=None, method: str = "auto") ->
         raise InputError(f"domain must be a bem.Domain, got {type(domain).__name__}")
     if method not in ("auto", "lu", "gmres"):
         raise InputError(f"method must be 'auto', 'lu' or 'gmres', got {method!r}")
+    if order not in (0, 1) or isinstance(order, bool):
+        raise InputError(f"order must be 0 (P0) or 1 (P1 patches), got {order!r}")
+    if order == 1:
+        domain = Domain(
+            outer=p1_boundary(domain.outer), holes=[p1_boundary(h) for h in domain.holes]
+        )
     data = node_data(domain, dirichlet, neumann)
     weights = np.concatenate([b.weights for b in domain.boundaries])
     pure_neumann = not data.dirichlet.any()
@@ -78,7 +91,12 @@ def solve(domain: Domain, dirichlet=None, neumann=None, method: str = "auto") ->
                 "the fluxes must balance, or give V somewhere (dirichlet=)"
             )
     t0 = time.perf_counter()
-    a_mat, rhs = _assembly.assemble(domain, data.dirichlet, data.values, data.fluxes, data.excess)
+    if order == 1:
+        a_mat, rhs = _p1solve.assemble(domain, data.dirichlet, data.values, data.fluxes)
+    else:
+        a_mat, rhs = _assembly.assemble(
+            domain, data.dirichlet, data.values, data.fluxes, data.excess
+        )
     if pure_neumann:
         a_mat += weights[None, :]  # rank-one fix of the constant: sum_j w_j V_j = 0
     t1 = time.perf_counter()
@@ -101,4 +119,5 @@ def solve(domain: Domain, dirichlet=None, neumann=None, method: str = "auto") ->
     flux = np.where(data.dirichlet, x, data.fluxes)
     diag = Diagnostics(n, t1 - t0, t2 - t1, use, iters, residual)
     scale = _assembly.log_scale(domain)
-    return Solution(domain, values, flux, data.dirichlet, diag, scale, data.excess)
+    excess = () if order == 1 else data.excess  # P1: known data enter by their node values
+    return Solution(domain, values, flux, data.dirichlet, diag, scale, excess)
