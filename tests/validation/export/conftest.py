@@ -51,3 +51,26 @@ def compiled():
         return CController(so, ctrl.robot.nq)
 
     return build
+
+
+@pytest.fixture
+def band_states():
+    """``band_states(steer, rng, n_states, n_inside) -> (xs, vs)``: points with band coordinates
+    -0.3 .. 1.2 delta (rejection sampling in the band's bounding box: faces, rounded edges and
+    corners in proportion), ``n_inside`` of them inside the obstacle; velocities ~0.6."""
+
+    def draw(steer, rng, n_states: int, n_inside: int):
+        fld = steer.field
+        lo, hi = steer.bbox
+        xs, inside = [], 0
+        while len(xs) < n_states:
+            p = rng.uniform(lo, hi)
+            q = fld.signed_distance(p[None])[0]
+            deep = bool(fld.region.contains(p[None])[0])
+            if -0.3 * fld.delta <= q <= 1.2 * fld.delta and not deep or deep and inside < n_inside:
+                xs.append(p)
+                inside += deep
+        xs = np.array(xs)
+        return xs, rng.normal(scale=0.6, size=xs.shape)
+
+    return draw

@@ -59,25 +59,7 @@ def ctrls(request, point_mass_urdf):
     mp.undo()
 
 
-def _states(steer, rng):
-    """Points with band coordinates -0.3 .. 1.2 delta (rejection sampling in the band's
-    bounding box: faces, rounded edges and corners in proportion), plus :data:`N_INSIDE`
-    inside the obstacle; velocities of magnitude ~0.6."""
-    fld = steer.field
-    lo, hi = steer.bbox
-    xs, inside = [], 0
-    while len(xs) < N_STATES:
-        p = rng.uniform(lo, hi)
-        q = fld.signed_distance(p[None])[0]
-        deep = bool(fld.region.contains(p[None])[0])
-        if -0.3 * fld.delta <= q <= 1.2 * fld.delta and not deep or deep and inside < N_INSIDE:
-            xs.append(p)
-            inside += deep
-    xs = np.array(xs)
-    return xs, rng.normal(scale=0.6, size=xs.shape)
-
-
-def test_export_matches_python(tmp_path, compiled, ctrls):
+def test_export_matches_python(tmp_path, compiled, ctrls, band_states):
     ctrl, dist = ctrls
     steer = ctrl.steering[0]
     fld = steer.field
@@ -86,7 +68,7 @@ def test_export_matches_python(tmp_path, compiled, ctrls):
     assert fld.lac is not None  # vpf: the N-D LAC terms (Q_t, chi_T) are twinned too
     sx = build_symbolic_controller(ctrl)
     cfun = compiled(ctrl, tmp_path)
-    qs, dqs = _states(steer, np.random.default_rng(41))
+    qs, dqs = band_states(steer, np.random.default_rng(41), N_STATES, N_INSIDE)
     worst_sx = worst_c = 0.0
     exercised = inside = 0
     for q, dq in zip(qs, dqs, strict=True):
@@ -105,7 +87,7 @@ def test_export_matches_python(tmp_path, compiled, ctrls):
     assert inside == N_INSIDE
 
 
-def test_sample_matches_field(ctrls):
+def test_sample_matches_field(ctrls, band_states):
     """Every sampled quantity (q, Q_n, V2n, V2t, Q_t, chi_T) of the SX twin against
     ``SpatialBandField.sample`` at points in and near the band."""
     steer = ctrls[0].steering[0]
@@ -113,7 +95,7 @@ def test_sample_matches_field(ctrls):
     x = ca.SX.sym("x", 3)
     smp = spatial_sample(fld, x, "t")
     f = ca.Function("smp", [x], [smp.q, smp.Qn, smp.V2n, smp.V2t, smp.Qt, smp.chi_T])
-    xs, _ = _states(steer, np.random.default_rng(43))
+    xs, _ = band_states(steer, np.random.default_rng(43), N_STATES, N_INSIDE)
     for p in xs:
         num = fld.sample(p[None])
         ref = [num.q, num.Qn[0], num.V2n, num.V2t, num.Qt[0], num.chi_T]

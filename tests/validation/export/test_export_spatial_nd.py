@@ -118,24 +118,6 @@ def scene(request, urdf4):
     bands.clear_cache()
 
 
-def _states(steer, rng):
-    """Points with band coordinates -0.3 .. 1.2 delta (rejection sampling in the band's
-    bounding box: faces, rounded edges and corners in proportion), plus :data:`N_INSIDE`
-    inside the obstacle; velocities of magnitude ~0.6."""
-    fld = steer.field
-    lo, hi = steer.bbox
-    xs, inside = [], 0
-    while len(xs) < N_STATES:
-        p = rng.uniform(lo, hi)
-        q = fld.signed_distance(p[None])[0]
-        deep = bool(fld.region.contains(p[None])[0])
-        if -0.3 * fld.delta <= q <= 1.2 * fld.delta and not deep or deep and inside < N_INSIDE:
-            xs.append(p)
-            inside += deep
-    xs = np.array(xs)
-    return xs, rng.normal(scale=0.6, size=xs.shape)
-
-
 def _compare(ctrl, dist, fn, qs, dqs):
     worst = 0.0
     exercised = 0
@@ -147,7 +129,7 @@ def _compare(ctrl, dist, fn, qs, dqs):
     return worst, exercised
 
 
-def test_export_cli_compiles_and_matches_python(tmp_path, compiled, scene, capsys):
+def test_export_cli_compiles_and_matches_python(tmp_path, compiled, scene, capsys, band_states):
     """``vpf export`` of the scenario file (exit 0, files written), then the SX twin and the
     compiled C of the same controller against ``ctrl(q, dq)``."""
     sc, ctrl, dist = scene
@@ -163,7 +145,7 @@ def test_export_cli_compiles_and_matches_python(tmp_path, compiled, scene, capsy
     assert (tmp_path / "cli" / "vpf_controller.c").stat().st_size > 0
     sx = build_symbolic_controller(ctrl)
     cfun = compiled(ctrl, tmp_path / "c")
-    qs, dqs = _states(steer, np.random.default_rng(7))
+    qs, dqs = band_states(steer, np.random.default_rng(7), N_STATES, N_INSIDE)
     worst_sx, exercised = _compare(ctrl, dist, sx, qs, dqs)
     worst_c, _ = _compare(ctrl, dist, cfun, qs, dqs)
     name = fld.region.name
@@ -186,7 +168,7 @@ def _toml(sc) -> str:
             f'[[obstacles]]\nshape = "{o.shape}"\nname = "{o.name}"\n{geo}\nband = {o.band}\n')
 
 
-def test_sample_matches_field(scene):
+def test_sample_matches_field(scene, band_states):
     """Every sampled quantity (q, Q_n, V2n, V2t, Q_t, chi_T) of the SX twin against
     ``NdSpatialBandField.sample`` (single-point path) in and near the band."""
     import casadi as ca
@@ -195,7 +177,7 @@ def test_sample_matches_field(scene):
     x = ca.SX.sym("x", 4)
     smp = nd_spatial_sample(fld, x, "t")
     f = ca.Function("smp", [x], [smp.q, smp.Qn, smp.V2n, smp.V2t, smp.Qt, smp.chi_T])
-    xs, _ = _states(scene[1].steering[0], np.random.default_rng(9))
+    xs, _ = band_states(scene[1].steering[0], np.random.default_rng(9), N_STATES, N_INSIDE)
     for p in xs:
         num = fld.sample(p[None])
         ref = [num.q, num.Qn[0], num.V2n, num.V2t, num.Qt[0], num.chi_T]
