@@ -19,3 +19,26 @@ def point_mass_urdf(tmp_path_factory) -> str:
     path = tmp_path_factory.mktemp("robot") / "point3.urdf"
     path.write_text(text)
     return str(path)
+
+
+@pytest.fixture(scope="session")
+def ray_points():
+    """``ray_points(region, qs, rng, rho=0.0) -> (m, N)``: points at the levels ``qs (m,)`` of
+    ``region.signed_distance - rho`` on random rays from the centre of a box or ellipsoid
+    (bisection on each ray, to rounding)."""
+    import numpy as np
+
+    def draw(region, qs, rng, rho: float = 0.0):
+        qs = np.asarray(qs, dtype=float)
+        c = (np.asarray(region.center) if hasattr(region, "center") else
+             0.5 * (np.asarray(region.lower) + np.asarray(region.upper)))
+        d = rng.normal(size=(len(qs), region.dim))
+        d /= np.linalg.norm(d, axis=1)[:, None]
+        lo, hi = np.zeros(len(qs)), np.full(len(qs), 10.0)
+        for _ in range(70):
+            mid = 0.5 * (lo + hi)
+            above = region.signed_distance(c + mid[:, None] * d) - rho > qs
+            hi, lo = np.where(above, mid, hi), np.where(above, lo, mid)
+        return c + (0.5 * (lo + hi))[:, None] * d
+
+    return draw

@@ -20,6 +20,18 @@ BLOCK_ENTRIES = 3_000_000  # (rows x unknowns x quadrature points) per assembly 
 PROGRESS_MIN = 4000  # show a progress bar (on a terminal) from this many unknowns
 
 
+def node_index(domain: Domain):
+    """Unknown numbering of ``domain``: ``(boundaries, offsets (B + 1,), nodes (n, N), owner (n,),
+    local (n,))``: boundary ``k`` owns unknowns ``offsets[k]:offsets[k + 1]``, ``owner`` is the
+    boundary of each unknown and ``local`` its index on that boundary."""
+    bounds = domain.boundaries
+    offsets = np.concatenate([[0], np.cumsum([b.size for b in bounds])]).astype(int)
+    n = int(offsets[-1])
+    nodes = np.concatenate([b.nodes for b in bounds])
+    owner = np.repeat(np.arange(len(bounds)), [b.size for b in bounds])
+    return bounds, offsets, nodes, owner, np.arange(n) - offsets[owner]
+
+
 def log_scale(domain: Domain) -> float:
     """Length L of the 2-D kernel ``-ln(r/L)/(2 pi)``: twice the outer boundary's diameter."""
     return float(2 * np.linalg.norm(np.ptp(domain.outer.nodes, axis=0)))
@@ -47,12 +59,8 @@ def assemble(
     ``excess`` (see :class:`~vpf_sym.bem.bc.NodeData`) adds the known data's deviation from its
     element constants to the right side: ``int e_phi Phi - e_V d_nu Phi`` at every node.
     """
-    bounds = domain.boundaries
-    offsets = np.concatenate([[0], np.cumsum([b.size for b in bounds])]).astype(int)
+    bounds, offsets, nodes, owner, local = node_index(domain)
     n = int(offsets[-1])
-    nodes = np.concatenate([b.nodes for b in bounds])
-    owner = np.repeat(np.arange(len(bounds)), [b.size for b in bounds])
-    local = np.arange(n) - offsets[owner]
     rowsum = np.isin(owner, [k for k, b in enumerate(bounds) if b.kind in ("triangles", "patches")])
     scale = log_scale(domain)
     q = max(max(b.quad_weights.shape[1] if b.quad_weights.size else 1 for b in bounds), 2)

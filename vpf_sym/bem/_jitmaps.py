@@ -71,6 +71,25 @@ def _surface_at(kind, prm, u, k, T, y, nrm, J, G):
 
 
 @_jit
+def _cell_centre_diam2(kind, prm, cc, hh, k, T, u, ya, yb, xc, nu, J, G):
+    """Map the centre of the cube cell ``cc +- hh`` of facet ``k`` into ``xc (N,)`` and return
+    the squared distance between the images of its corners ``cc + hh`` and ``cc - hh`` (the
+    diameter the adaptive rules compare with); ``u, ya, yb, nu, T, J, G`` are work arrays."""
+    n = ya.shape[0]
+    for c in range(n):
+        u[c] = cc[c] + hh[c]
+    _surface_at(kind, prm, u, k, T, ya, nu, J, G)
+    for c in range(n):
+        u[c] = cc[c] - hh[c]
+    _surface_at(kind, prm, u, k, T, yb, nu, J, G)
+    dm = 0.0
+    for c in range(n):
+        dm += (ya[c] - yb[c]) ** 2
+    _surface_at(kind, prm, cc, k, T, xc, nu, J, G)
+    return dm
+
+
+@_jit
 def _surface(kind, prm, u, k, T, y, nrm, J, G):
     """Point ``y (N,)`` and unit normal ``nrm (N,)`` of facet point ``u`` on facet ``k``; returns
     the area density ``dS/du``. ``T (N,)``: :func:`_axis_value` of each coordinate (given, so

@@ -21,7 +21,7 @@ import math
 import numba as nb
 import numpy as np
 
-from vpf_sym.bem._jitmaps import _map_rule, _surface_at
+from vpf_sym.bem._jitmaps import _cell_centre_diam2, _map_rule
 
 _FLAGS = {"reassoc", "contract", "nsz", "arcp"}
 _jit = nb.njit(cache=True, fastmath=_FLAGS, boundscheck=False, error_model="numpy", nogil=True)
@@ -222,16 +222,7 @@ def patch_sums(plo, phi, pptr, prow, adapt, x, sign, eta2, top, kind, prm, centr
                 xc[:] = node[e]
                 dm = diam0[e] ** 2
             elif level < top:
-                for c in range(dim):
-                    u[c] = cc[c] + hh[c]
-                _surface_at(kind, prm, u, k, T, ya, nu, J, G)
-                for c in range(dim):
-                    u[c] = cc[c] - hh[c]
-                _surface_at(kind, prm, u, k, T, yb, nu, J, G)
-                dm = 0.0
-                for c in range(dim):
-                    dm += (ya[c] - yb[c]) ** 2
-                _surface_at(kind, prm, cc, k, T, xc, nu, J, G)
+                dm = _cell_centre_diam2(kind, prm, cc, hh, k, T, u, ya, yb, xc, nu, J, G)
             na = 0
             ns = 0
             for i in range(o, o + m):

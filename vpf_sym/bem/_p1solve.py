@@ -22,6 +22,7 @@ import numpy as np
 from tqdm import tqdm
 
 from vpf_sym.bem import _fareval, _patch_quad, _patches
+from vpf_sym.bem._assembly import node_index
 from vpf_sym.bem._p1patch import P1Boundary, slabs
 from vpf_sym.bem._regions import Ball
 from vpf_sym.bem.domain import Domain
@@ -136,12 +137,8 @@ def columns(b: P1Boundary, sign: float, x: np.ndarray, self_idx: np.ndarray):
 
 def assemble(domain: Domain, dirichlet: np.ndarray, values: np.ndarray, fluxes: np.ndarray):
     """System ``A (n, n)`` and right side ``(n,)`` as :func:`._assembly.assemble`, P1 patches."""
-    bounds = domain.boundaries
-    offsets = np.concatenate([[0], np.cumsum([b.size for b in bounds])]).astype(int)
+    bounds, offsets, nodes, owner, local = node_index(domain)
     n = int(offsets[-1])
-    nodes = np.concatenate([b.nodes for b in bounds])
-    owner = np.repeat(np.arange(len(bounds)), [b.size for b in bounds])
-    local = np.arange(n) - offsets[owner]
     s_all, k_all = np.empty((n, n)), np.empty((n, n))
     for k, b in enumerate(bounds):
         sign = 1.0 if k == 0 else -1.0

@@ -120,21 +120,7 @@ def _field_from(region, delta, dd, rho, fn1, fn2):
                                 None)
 
 
-def _band_points(region, rho, qs, m, rng):
-    """Points at levels ``qs`` (m,) on random rays from the centre (bisection on q_n)."""
-    c = np.asarray(region.center if isinstance(region, Ellipsoid) else
-                   0.5 * (np.asarray(region.lower) + np.asarray(region.upper)))
-    d = rng.normal(size=(m, region.dim))
-    d /= np.linalg.norm(d, axis=1)[:, None]
-    lo, hi = np.zeros(m), np.full(m, 10.0)
-    for _ in range(70):
-        mid = 0.5 * (lo + hi)
-        above = region.signed_distance(c + mid[:, None] * d) - rho > qs
-        hi, lo = np.where(above, mid, hi), np.where(above, lo, mid)
-    return c + (0.5 * (lo + hi))[:, None] * d
-
-
-def test_table_of_the_exact_ball_shell_gives_the_radial_field():
+def test_table_of_the_exact_ball_shell_gives_the_radial_field(ray_points):
     """Ball = ellipsoid with equal axes on the ray chart: the exact shell solution
     ``A + B r^(2-N)`` in the table must come back, ``Q_n = e_n`` everywhere."""
     dim, a, delta, dd = 4, 0.6, 0.4, 0.16
@@ -148,7 +134,7 @@ def test_table_of_the_exact_ball_shell_gives_the_radial_field():
     f = _field_from(reg, delta, dd, 0.0, shell(B1), shell(B2))
     rng = np.random.default_rng(1)
     q = rng.uniform(0.0, delta, 60)
-    x = _band_points(reg, 0.0, q, 60, rng)
+    x = ray_points(reg, q, rng)
     s = f.sample(x)
     e = x / np.linalg.norm(x, axis=1)[:, None]
     assert np.max(np.abs(f.V1n(x) - shell(B1)(x))) < INTERP_V * C_V1N
@@ -180,7 +166,7 @@ def _even_field(region, rho, delta):
 
 
 @pytest.mark.parametrize("shape", ["box", "ellipsoid"])
-def test_folded_chart_gradient_matches_an_exact_even_field(shape):
+def test_folded_chart_gradient_matches_an_exact_even_field(shape, ray_points):
     """Chart gradients, the fold and the level grading against a field with known gradient
     (not constant on chart lines: exercises every term of ``grad V1n``)."""
     delta, dd = 0.4, 0.16
@@ -191,7 +177,7 @@ def test_folded_chart_gradient_matches_an_exact_even_field(shape):
     vg = _even_field(reg, rho, delta)
     f = _field_from(reg, delta, dd, rho, lambda x: vg(x)[0], lambda x: np.zeros(len(x)))
     rng = np.random.default_rng(2)
-    x = _band_points(reg, rho, rng.uniform(0.05, 0.35, 80) * delta / 0.4, 80, rng)
+    x = ray_points(reg, rng.uniform(0.05, 0.35, 80) * delta / 0.4, rng, rho=rho)
     v, g = vg(x)
     assert np.max(np.abs(f.V1n(x) - v)) < INTERP_V * C_V1N
     scale = C_V1N / delta
@@ -221,29 +207,29 @@ def built(request):
 
 
 @pytest.mark.slow
-def test_nd_harmonic_field_boundary_values_and_hopf(built):
+def test_nd_harmonic_field_boundary_values_and_hopf(built, ray_points):
     _, f = built
     assert isinstance(f, S.NdSpatialBandField) and "harmonic" in repr(f)
     rng = np.random.default_rng(3)
     for q, v1, v2 in ((0.0, C_V1N, 1.0), (f.delta_d, None, 1.0), (f.delta, 0.0, 0.0)):
-        x = _band_points(f.region, f.rho, np.full(40, q), 40, rng)
+        x = ray_points(f.region, np.full(40, q), rng, rho=f.rho)
         s = f.sample(x)
         if v1 is not None:
             assert np.max(np.abs(f.V1n(x) - v1)) < HOPF_TOL
             assert np.max(np.linalg.norm(s.Qn - f.region.normal(x), axis=1)) < HOPF_TOL
         assert np.max(np.abs(s.V2n - v2)) < HOPF_TOL
     assert f.diagnostics["worst_step"] < 0
-    far = _band_points(f.region, f.rho, np.full(10, 1.01 * f.delta), 10, rng)
-    near = _band_points(f.region, f.rho, np.full(10, 0.99 * f.delta), 10, rng)
+    far = ray_points(f.region, np.full(10, 1.01 * f.delta), rng, rho=f.rho)
+    near = ray_points(f.region, np.full(10, 0.99 * f.delta), rng, rho=f.rho)
     assert all(f.outside(p) == isinstance(f.region, Box) for p in far)  # boxes only
     assert not any(f.outside(p) for p in near)
 
 
 @pytest.mark.slow
-def test_nd_harmonic_field_laplacian_is_small_and_the_distance_field_is_not(built):
+def test_nd_harmonic_field_laplacian_is_small_and_the_distance_field_is_not(built, ray_points):
     obs, f = built
     rng = np.random.default_rng(4)
-    x = _band_points(f.region, f.rho, rng.uniform(0.3, 0.7, 30) * f.delta, 30, rng)
+    x = ray_points(f.region, rng.uniform(0.3, 0.7, 30) * f.delta, rng, rho=f.rho)
     h = LAP_H * f.delta
 
     def lap(fn):
@@ -261,7 +247,7 @@ def test_nd_harmonic_field_laplacian_is_small_and_the_distance_field_is_not(buil
 
 
 @pytest.mark.slow
-def test_nd_harmonic_field_matches_a_finer_direct_bem_solve(built):
+def test_nd_harmonic_field_matches_a_finer_direct_bem_solve(built, ray_points):
     _, f = built
     reg, delta, rho = f.region, f.delta, f.rho
     n = reg.dim
@@ -282,7 +268,7 @@ def test_nd_harmonic_field_matches_a_finer_direct_bem_solve(built):
                      dirichlet={"outer": 0.0, "holes": C_V1N})
     assert fine.diagnostics.unknowns > 1.5 * f.diagnostics["unknowns"][0]
     rng = np.random.default_rng(5)
-    x = _band_points(reg, rho, rng.uniform(0.3, 0.7, 24) * delta, 24, rng)
+    x = ray_points(reg, rng.uniform(0.3, 0.7, 24) * delta, rng, rho=rho)
     v, g = fine.evaluate(x, gradient=True)
     assert np.max(np.abs(f.V1n(x) - v)) < BEM_V * C_V1N
     qf = -g / np.linalg.norm(g, axis=1)[:, None]

@@ -53,44 +53,31 @@ def built():
     return f
 
 
-def _band_points(f, qs, rng):
-    reg = f.region
-    c = np.asarray(reg.center)
-    d = rng.normal(size=(len(qs), reg.dim))
-    d /= np.linalg.norm(d, axis=1)[:, None]
-    lo, hi = np.zeros(len(qs)), np.full(len(qs), 10.0)
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        above = reg.signed_distance(c + mid[:, None] * d) > qs
-        hi, lo = np.where(above, mid, hi), np.where(above, lo, mid)
-    return c + (0.5 * (lo + hi))[:, None] * d
-
-
 @pytest.mark.slow
-def test_5d_ellipsoid_is_harmonic_by_default_with_exact_end_levels(built):
+def test_5d_ellipsoid_is_harmonic_by_default_with_exact_end_levels(built, ray_points):
     f = built
     assert isinstance(f, S.NdSpatialBandField) and "5-D harmonic" in repr(f)
     assert f.diagnostics["sparse_level"] == TEST_LEVEL
     assert f.diagnostics["bem_points"] < 0.2 * 5 * 7**4 * (S.NQ - 2 + S.NQ2 - 2)
     assert f.diagnostics["worst_step"] < 0
     rng = np.random.default_rng(21)
-    on = _band_points(f, np.zeros(30), rng)
+    on = ray_points(f.region, np.zeros(30), rng)
     s = f.sample(on)
     assert np.max(np.abs(f.V1n(on) - C_V1N)) < END_TOL and np.max(np.abs(s.V2n - 1)) < END_TOL
     e = f.region.closest(on)[2]
     assert np.max(np.linalg.norm(s.Qn - e, axis=1)) < END_TOL
-    out = _band_points(f, np.full(30, f.delta), rng)
+    out = ray_points(f.region, np.full(30, f.delta), rng)
     assert np.max(np.abs(f.V1n(out))) < END_TOL and np.max(np.abs(f.sample(out).V2n)) < END_TOL
     for _ in range(3):  # the single-point (control loop) path is the same interpolant
-        x = _band_points(f, np.array([0.5 * f.delta]), rng)
+        x = ray_points(f.region, np.array([0.5 * f.delta]), rng)
         np.testing.assert_allclose(f.sample(x).Qn[0], f.Qn(np.repeat(x, 2, 0))[0], atol=1e-12)
 
 
 @pytest.mark.slow
-def test_5d_ellipsoid_field_matches_its_bem_solution_in_the_band(built):
+def test_5d_ellipsoid_field_matches_its_bem_solution_in_the_band(built, ray_points):
     f = built
     rng = np.random.default_rng(22)
-    x = _band_points(f, rng.uniform(0.3, 0.7, 40) * f.delta, rng)
+    x = ray_points(f.region, rng.uniform(0.3, 0.7, 40) * f.delta, rng)
     v, g = f.sol_v1n.evaluate(x, gradient=True)
     assert np.max(np.abs(f.V1n(x) - v)) < BEM_V * C_V1N
     qb = -g / np.linalg.norm(g, axis=1)[:, None]
@@ -104,10 +91,10 @@ def test_5d_ellipsoid_field_matches_its_bem_solution_in_the_band(built):
 
 
 @pytest.mark.slow
-def test_5d_ellipsoid_laplacian_is_small_and_the_distance_fields_is_not(built):
+def test_5d_ellipsoid_laplacian_is_small_and_the_distance_fields_is_not(built, ray_points):
     f = built
     rng = np.random.default_rng(23)
-    x = _band_points(f, rng.uniform(0.3, 0.7, 20) * f.delta, rng)
+    x = ray_points(f.region, rng.uniform(0.3, 0.7, 20) * f.delta, rng)
     h = LAP_H * f.delta
 
     def lap(fn):

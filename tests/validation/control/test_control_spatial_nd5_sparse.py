@@ -133,19 +133,6 @@ def _table_field(region, delta, rho, fn, sparse):
     return f, sol.points
 
 
-def _band_points(region, rho, qs, rng):
-    c = (np.asarray(region.center) if isinstance(region, Ellipsoid) else
-         0.5 * (np.asarray(region.lower) + np.asarray(region.upper)))
-    d = rng.normal(size=(len(qs), region.dim))
-    d /= np.linalg.norm(d, axis=1)[:, None]
-    lo, hi = np.zeros(len(qs)), np.full(len(qs), 10.0)
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        above = region.signed_distance(c + mid[:, None] * d) - rho > qs
-        hi, lo = np.where(above, mid, hi), np.where(above, lo, mid)
-    return c + (0.5 * (lo + hi))[:, None] * d
-
-
 def _shape(kind, n):
     if kind == "box":
         return Box(tuple([-0.15] * n), tuple([0.15, 0.2, 0.1, 0.15, 0.25, 0.15][:n])), 0.03
@@ -154,7 +141,7 @@ def _shape(kind, n):
 
 @pytest.mark.parametrize("total", [3, 4])
 @pytest.mark.parametrize("kind", ["box", "ellipsoid"])
-def test_sparse_table_at_n4_against_the_tensor_table_and_the_exact_field(kind, total):
+def test_sparse_table_at_n4_against_the_tensor_table_and_the_exact_field(kind, total, ray_points):
     delta = 0.3
     reg, rho = _shape(kind, 4)
     fn = _image_field(reg, rho, delta)
@@ -162,20 +149,20 @@ def test_sparse_table_at_n4_against_the_tensor_table_and_the_exact_field(kind, t
     sparse, n_sparse = _table_field(reg, delta, rho, fn, total)
     assert n_sparse < 0.6 * n_full
     rng = np.random.default_rng(12)
-    x = _band_points(reg, rho, rng.uniform(0.02, 0.98, 200) * delta, rng)
+    x = ray_points(reg, rng.uniform(0.02, 0.98, 200) * delta, rng, rho=rho)
     e_t = np.max(np.abs(tensor.V1n(x) - fn(x))) / C_V1N
     e_s = np.max(np.abs(sparse.V1n(x) - fn(x))) / C_V1N
     assert e_t < TENSOR_V
     assert e_s < SPARSE_VS_TENSOR[total] * e_t
-    on = _band_points(reg, rho, np.zeros(20), rng)  # Gamma: the exact end level
+    on = ray_points(reg, np.zeros(20), rng, rho=rho)  # Gamma: the exact end level
     assert np.max(np.abs(sparse.V1n(on) - C_V1N)) < EXACT_TOL
-    near = _band_points(reg, rho, np.full(20, HOPF_Q * delta), rng)
+    near = ray_points(reg, np.full(20, HOPF_Q * delta), rng, rho=rho)
     assert np.max(np.linalg.norm(sparse.Qn(near) - reg.normal(near), axis=1)) < HOPF_ANGLE
 
 
 @pytest.mark.parametrize("n", [5, 6])
 @pytest.mark.parametrize("kind", ["box", "ellipsoid"])
-def test_sparse_tables_at_n5_n6_against_the_exact_field(kind, n):
+def test_sparse_tables_at_n5_n6_against_the_exact_field(kind, n, ray_points):
     delta = 0.3
     reg, rho = _shape(kind, n)
     fn = _image_field(reg, rho, delta)
@@ -183,5 +170,5 @@ def test_sparse_tables_at_n5_n6_against_the_exact_field(kind, n):
     full = n * 7 ** (n - 1) * (S.NQ - 2)
     assert points < 0.25 * full  # the point of the sparse grid
     rng = np.random.default_rng(13)
-    x = _band_points(reg, rho, rng.uniform(0.02, 0.98, 200) * delta, rng)
+    x = ray_points(reg, rng.uniform(0.02, 0.98, 200) * delta, rng, rho=rho)
     assert np.max(np.abs(f.V1n(x) - fn(x))) / C_V1N < INTERP_V_ND[n]

@@ -110,37 +110,24 @@ def scene():
     return sc, robot, ctrl
 
 
-def _band_points(region, rho, qs, rng):
-    lo, hi = np.asarray(region.lower), np.asarray(region.upper)
-    c = 0.5 * (lo + hi)
-    d = rng.normal(size=(len(qs), region.dim))
-    d /= np.linalg.norm(d, axis=1)[:, None]
-    a, b = np.zeros(len(qs)), np.full(len(qs), 10.0)
-    for _ in range(60):
-        mid = 0.5 * (a + b)
-        above = region.signed_distance(c + mid[:, None] * d) - rho > qs
-        b, a = np.where(above, mid, b), np.where(above, a, mid)
-    return c + (0.5 * (a + b))[:, None] * d
-
-
 @pytest.mark.slow
-def test_6d_steering_is_confined_continuous_and_orthogonal(scene):
+def test_6d_steering_is_confined_continuous_and_orthogonal(scene, ray_points):
     _, _, ctrl = scene
     steer = ctrl.steering[0]
     f = steer.field
     assert isinstance(f, S.NdSpatialBandField) and f.dim == 6 and f.lac is not None
     rng = np.random.default_rng(31)
     dq = np.zeros(6)
-    outside = _band_points(f.region, f.rho, rng.uniform(1.0, 1.5, 20) * f.delta, rng)
+    outside = ray_points(f.region, rng.uniform(1.0, 1.5, 20) * f.delta, rng, rho=f.rho)
     assert all(np.all(steer.u(q, dq) == 0.0) for q in outside)
-    edge = _band_points(f.region, f.rho, np.full(20, (1 - EDGE_EPS) * f.delta), rng)
-    inside = _band_points(f.region, f.rho, np.full(20, 0.5 * f.delta), rng)
+    edge = ray_points(f.region, np.full(20, (1 - EDGE_EPS) * f.delta), rng, rho=f.rho)
+    inside = ray_points(f.region, np.full(20, 0.5 * f.delta), rng, rho=f.rho)
     assert max(np.linalg.norm(steer.u(q, dq)) for q in edge) < EDGE_TOL * steer.max_force
     assert max(np.linalg.norm(steer.u(q, dq)) for q in inside) > 100 * EDGE_TOL * EDGE_EPS
-    band = _band_points(f.region, f.rho, rng.uniform(0.0, 1.0, 200) * f.delta, rng)
+    band = ray_points(f.region, rng.uniform(0.0, 1.0, 200) * f.delta, rng, rho=f.rho)
     s = f.sample(band)
     assert np.max(np.abs(np.sum(s.Qn * s.Qt, axis=1))) < ORTHO_TOL
-    on = _band_points(f.region, f.rho, np.zeros(20), rng)
+    on = ray_points(f.region, np.zeros(20), rng, rho=f.rho)
     assert np.max(np.linalg.norm(f.Qn(on) - f.region.closest(on)[2], axis=1)) < END_TOL
     for k in range(3):  # single-point path (the control loop's) = vectorised path
         np.testing.assert_allclose(f.sample(band[k : k + 1]).Qn[0], s.Qn[k], atol=1e-12)

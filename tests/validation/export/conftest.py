@@ -74,3 +74,22 @@ def band_states():
         return xs, rng.normal(scale=0.6, size=xs.shape)
 
     return draw
+
+
+@pytest.fixture
+def assert_sample_matches():
+    """``assert_sample_matches(fn, fld, xs, tol)``: the SX sample function
+    ``fn(x) -> (q, Qn, V2n, V2t, Qt, chi_T)`` equals ``fld.sample`` at every point of ``xs``
+    to ``tol`` relative to ``max(1, |numeric|)``."""
+
+    def check(fn, fld, xs, tol: float):
+        for p in xs:
+            num = fld.sample(p[None])
+            ref = [num.q, num.Qn[0], num.V2n, num.V2t, num.Qt[0], num.chi_T]
+            names = ("q", "Qn", "V2n", "V2t", "Qt", "chi_T")
+            for name, a, b in zip(names, fn(p), ref, strict=True):
+                a = np.array(a).ravel()
+                assert np.allclose(a, b, rtol=0, atol=tol * max(1.0, np.max(np.abs(b)))), \
+                    f"{name} at {p}: SX {a} vs numeric {b}"
+
+    return check

@@ -87,7 +87,7 @@ def test_export_matches_python(tmp_path, compiled, ctrls, band_states):
     assert inside == N_INSIDE
 
 
-def test_sample_matches_field(ctrls, band_states):
+def test_sample_matches_field(ctrls, band_states, assert_sample_matches):
     """Every sampled quantity (q, Q_n, V2n, V2t, Q_t, chi_T) of the SX twin against
     ``SpatialBandField.sample`` at points in and near the band."""
     steer = ctrls[0].steering[0]
@@ -96,13 +96,7 @@ def test_sample_matches_field(ctrls, band_states):
     smp = spatial_sample(fld, x, "t")
     f = ca.Function("smp", [x], [smp.q, smp.Qn, smp.V2n, smp.V2t, smp.Qt, smp.chi_T])
     xs, _ = band_states(steer, np.random.default_rng(43), N_STATES, N_INSIDE)
-    for p in xs:
-        num = fld.sample(p[None])
-        ref = [num.q, num.Qn[0], num.V2n, num.V2t, num.Qt[0], num.chi_T]
-        for name, a, b in zip(("q", "Qn", "V2n", "V2t", "Qt", "chi_T"), f(p), ref, strict=True):
-            a = np.array(a).ravel()
-            assert np.allclose(a, b, rtol=0, atol=REL_TOL * max(1.0, np.max(np.abs(b)))), \
-                f"{name} at {p}: SX {a} vs numeric {b}"
+    assert_sample_matches(f, fld, xs, REL_TOL)
 
 
 def test_unknown_chart_raises_with_hint(ctrls):

@@ -168,7 +168,7 @@ def _toml(sc) -> str:
             f'[[obstacles]]\nshape = "{o.shape}"\nname = "{o.name}"\n{geo}\nband = {o.band}\n')
 
 
-def test_sample_matches_field(scene, band_states):
+def test_sample_matches_field(scene, band_states, assert_sample_matches):
     """Every sampled quantity (q, Q_n, V2n, V2t, Q_t, chi_T) of the SX twin against
     ``NdSpatialBandField.sample`` (single-point path) in and near the band."""
     import casadi as ca
@@ -178,13 +178,7 @@ def test_sample_matches_field(scene, band_states):
     smp = nd_spatial_sample(fld, x, "t")
     f = ca.Function("smp", [x], [smp.q, smp.Qn, smp.V2n, smp.V2t, smp.Qt, smp.chi_T])
     xs, _ = band_states(scene[1].steering[0], np.random.default_rng(9), N_STATES, N_INSIDE)
-    for p in xs:
-        num = fld.sample(p[None])
-        ref = [num.q, num.Qn[0], num.V2n, num.V2t, num.Qt[0], num.chi_T]
-        for name, a, b in zip(("q", "Qn", "V2n", "V2t", "Qt", "chi_T"), f(p), ref, strict=True):
-            a = np.array(a).ravel()
-            assert np.allclose(a, b, rtol=0, atol=REL_TOL * max(1.0, np.max(np.abs(b)))), \
-                f"{name} at {p}: SX {a} vs numeric {b}"
+    assert_sample_matches(f, fld, xs, REL_TOL)
 
 
 def test_table_of_unknown_layout_raises_with_hint(scene):
