@@ -31,6 +31,12 @@ tangential generalised force at rest points toward ``xi_r`` along the LAC direct
   ``Gamma_T``): ``psi >= a > 0``, the PD drifts the arm toward ``xi_r``; where it sweeps the
   arm out (``P <= 0``) there is no rest level at all (``h >= eps V2n > 0``).
 
+[GT] is bounded by :mod:`~vpf_sym.certify._nd_gt` (not the generic branch-and-bound): in the
+polar chart about ``g`` (the caps are its ``theta`` bounds; no cancellation in ``P_n g`` next to
+``xi_r``), with the kernel sum enclosed on the sphere
+(:mod:`~vpf_sym.certify._kernel_enclosure`) and the rest-level constraint ``P >= 0`` (``h = 0``
+gives ``P = alpha1' V2n >= 0``; where ``P < 0`` the PD sweeps the arm out).
+
 Together: no equilibrium in ``0 <= q_n <= delta`` outside the two caps where ``|Q_t| < FADE``,
 round ``xi_r`` (the sink, MATH.md §6: the ball ``B_eps(xi_r)``) and round its antipode (the
 source of the height function ``g . q``: the cut of the chart), where ``Q_t`` vanishes by
@@ -55,6 +61,7 @@ from types import SimpleNamespace
 import casadi as ca
 import numpy as np
 
+from vpf_sym.certify._nd_gt import GT_TARGET, PolarRestProblem, gt_bound, polar_rest_problem
 from vpf_sym.certify.bnb import minimize
 from vpf_sym.certify.certificate import Bound
 from vpf_sym.certify.estimate import optimize_sup, sample_sup
@@ -73,6 +80,9 @@ ND_TIME = 200.0  # [s] time limit of each rest-point branch-and-bound (at least)
 THETA = 0.5  # split of the on-weight w = 1 - chi_T: [11rF] covers w >= THETA, [GT] w <= THETA
 MAX_BOXES = 50_000_000  # the time limit stops first
 REL_GAP = 0.99  # B&B stops once its bound >= 1 % of the best value found: only > 0 matters
+METHODS = {"rest_on": "interval branch-and-bound",
+           "rest_off": "interval branch-and-bound (polar chart about g, kernel sum enclosed on "
+                       "the sphere)"}  # the certificate's method column of each rigorous bound
 
 
 class NdRestProblem:
@@ -101,6 +111,7 @@ class NdRestProblem:
         self.h = ca.Function("h", [y], [h])
         self.weight = ca.Function("lac_weight", [y], [w])
         self.off = ca.Function("lac_off", [y], [smp.off])  # >= 0 where w <= THETA
+        self.P = ca.Function("P", [y], [P])  # >= 0 at every rest level (h = 0)
         self.cap = ca.Function("cap", [y], [smp.s])
         self.q = ca.Function("q", [y], [q_sx])
         # |Q_t| = s / sqrt(s^2 + e^2) >= FADE  <=>  s^2 = 1 - (Q_n . g)^2 >= e^2 F^2 / (1 - F^2)
@@ -108,6 +119,7 @@ class NdRestProblem:
         self.cap_cos = float(np.sqrt(max(1.0 - s0**2, 0.0)))
         self.lower, self.upper = lower, upper
         self.tau = TAU * (eps if eps else 1.0)
+        self.polar: PolarRestProblem | None = None  # [GT]'s chart (set by nd_rest_problem)
 
 
 def _min(a, b):
@@ -218,21 +230,14 @@ def nd_rest_problem(scenario, robot, oc, fld, gains: dict) -> NdRestProblem | No
     grav = sym.g(q)
     F0 = -kp * (q - qd) + (grav if scenario.pd.gravity_compensation else 0) - grav
     eps = gains.get(EPS_KEY)
-    return NdRestProblem(y, q, smp, F0, float(gains["alpha1"]), float(gains["alpha2"]),
+    prob = NdRestProblem(y, q, smp, F0, float(gains["alpha1"]), float(gains["alpha2"]),
                          None if eps is None else float(eps), float(lac.eps), lo, hi)
+    prob.polar = polar_rest_problem(scenario, robot, oc, fld, gains, prob)
+    return prob
 
 
-def _bound(prob: NdRestProblem, region: str, opts: dict) -> Bound:
-    """Rigorous inf of the lower bound of ``psi`` over the rest shell ``|h| <= tau`` of the
-    band outside the caps: ``psi_on = a + THETA b`` (``region="on"``, valid where ``w >=
-    THETA``; bounded over the whole shell, a superset) or ``psi_off = a`` on ``w <= THETA``;
-    three ways.
-    The rest levels ``h = 0`` lie in the shell, so a positive bound leaves no equilibrium there
-    (module docstring); boxes with ``|h| > tau`` are discarded."""
-    t0 = time.perf_counter()
-    cons = [(prob.h, -prob.tau, prob.tau), (prob.cap, -prob.cap_cos, prob.cap_cos)]
-    if region == "off":
-        cons.append((prob.off, 0.0, np.inf))
+def _estimates(prob: NdRestProblem, region: str, cons: list):
+    """Sampled and IPOPT estimates of the inf of ``psi_on`` (``"on"``) or ``psi_off``."""
     F = IntervalFunction(prob.psi_on if region == "on" else prob.psi_off, continuous=True)
     samp, opt, opt_pt = np.inf, np.inf, None
     for k in range(prob.lower.shape[0]):
@@ -243,20 +248,57 @@ def _bound(prob: NdRestProblem, region: str, opts: dict) -> Bound:
                              starts=s.point[None], sense="min", max_iter=50)
             if o.value < opt:
                 opt, opt_pt = o.value, o.point
-    r = minimize(F, prob.lower, prob.upper, cons, rel_gap=max(opts["rel_gap"], REL_GAP),
-                 max_time=opts["max_time"], max_boxes=MAX_BOXES, progress=opts.get("progress"),
-                 initial_points=None if opt_pt is None else opt_pt[None],
-                 desc=f"no rest point ({region})")
-    best, pt = (r.best_value, r.best_point) if r.best_value <= opt else (opt, opt_pt)
-    gap = 0.0 if r.bound == best else abs(best - r.bound) / max(abs(best), abs(r.bound), 1e-300)
-    state = None if pt is None else {"q": np.asarray(prob.q(pt)).ravel().tolist(),
-                                     "v": [0.0] * int(np.asarray(prob.q(pt)).size)}
+    return F, samp, opt, opt_pt
+
+
+def _state(qf, pt) -> dict | None:
+    if pt is None:
+        return None
+    q = np.asarray(qf(pt)).ravel().tolist()
+    return {"q": q, "v": [0.0] * len(q)}
+
+
+def _bound(prob: NdRestProblem, region: str, opts: dict) -> Bound:
+    """Rigorous inf of the lower bound of ``psi`` over the rest shell ``|h| <= tau`` of the
+    band outside the caps: ``psi_on = a + THETA b`` (``region="on"``, valid where ``w >=
+    THETA``; bounded over the whole shell, a superset, by :func:`~vpf_sym.certify.bnb.minimize`)
+    or ``psi_off = a`` on ``w <= THETA`` (``"off"``, [GT]: by
+    :func:`~vpf_sym.certify._nd_gt.gt_bound` in the polar chart about ``g``, with the kernel
+    enclosed on the sphere and the rest-level constraint ``P >= 0``); three ways.
+    The rest levels ``h = 0`` lie in the shell, so a positive bound leaves no equilibrium there
+    (module docstring); boxes with ``|h| > tau`` are discarded."""
+    t0 = time.perf_counter()
+    cons = [(prob.h, -prob.tau, prob.tau), (prob.cap, -prob.cap_cos, prob.cap_cos)]
+    if region == "off":
+        cons += [(prob.off, 0.0, np.inf), (prob.P, 0.0, np.inf)]
+    F, samp, opt, opt_pt = _estimates(prob, region, cons)
+    if region == "off":
+        assert prob.polar is not None  # nd_rest_problem sets it
+        found = min(samp, opt)
+        target = GT_TARGET * found if np.isfinite(found) and found > 0 else 1e-9
+        g = gt_bound(prob.polar, target, opts["max_time"], opts.get("progress"))
+        rig, boxes, conv = g.bound, g.boxes, g.converged
+        if g.best_value < opt:  # the search's best centre is in the polar chart
+            opt, opt_pt, qf = g.best_value, g.best_point, prob.polar.q
+        else:
+            qf = prob.q
+        best, pt = opt, opt_pt
+    else:
+        r = minimize(F, prob.lower, prob.upper, cons, rel_gap=max(opts["rel_gap"], REL_GAP),
+                     max_time=opts["max_time"], max_boxes=MAX_BOXES,
+                     progress=opts.get("progress"),
+                     initial_points=None if opt_pt is None else opt_pt[None],
+                     desc=f"no rest point ({region})")
+        rig, boxes, conv = r.bound, r.boxes_explored, r.converged
+        best, pt = (r.best_value, r.best_point) if r.best_value <= opt else (opt, opt_pt)
+        qf = prob.q
+    gap = 0.0 if rig == best else abs(best - rig) / max(abs(best), abs(rig), 1e-300)
     name = (f"inf (Q_t.F0 + {THETA:g} alpha2 V2t abs(Q_t)^2) at the rest levels (abs(h) <= "
             f"{prob.tau:.3g})" if region == "on" else
-            f"inf Q_t.F0 at the rest levels (abs(h) <= {prob.tau:.3g}), LAC off (w <= "
+            f"inf Q_t.F0 at the rest levels (abs(h) <= {prob.tau:.3g}, P >= 0), LAC off (w <= "
             f"{THETA:g})")
-    return Bound(name, "min", float(r.bound), float(opt), float(samp), float(gap), state,
-                 bool(r.converged), int(r.boxes_explored), time.perf_counter() - t0)
+    return Bound(name, "min", float(rig), float(opt), float(samp), float(gap),
+                 _state(qf, pt), bool(conv), int(boxes), time.perf_counter() - t0)
 
 
 def nd_rest_bounds(prob: NdRestProblem, opts: dict) -> dict[str, Bound]:
@@ -289,14 +331,16 @@ def nd_conditions(nd: NdRestProblem, name: str, b: dict, opts: dict) -> tuple[li
          f"{THETA:g}; h = 0 is the normal balance of the pointwise law (inertia-free)"),
         ("rest_off", "[GT] LAC off on Gamma_T leaves no rest point (N-D): inf Q_t . F0 > 0 at "
          f"the rest levels with chi_T >= {1 - THETA:g}",
-         f"over {region}, chi_T >= {1 - THETA:g}: the PD drifts the arm toward xi_r along "
-         "Q_t; where the PD sweeps it out there is no rest level"),
+         f"over {region}, P = -Q_n . F0 >= 0 (every rest level has P = alpha1' V2n >= 0), "
+         f"chi_T >= {1 - THETA:g} (kernel sum enclosed on the sphere; polar chart about g): the "
+         "PD drifts the arm toward xi_r along Q_t; where the PD sweeps it out there is no rest "
+         "level"),
     )
     for key, label, detail in specs:
         bd = nb[key]
         if bd.rigorous > 0:  # proven: every rest level there has psi > 0
-            conds.append(_condition(label, name, 0.0, bd.rigorous, f"rigorous {detail}",
-                                    strict=True))
+            c = _condition(label, name, 0.0, bd.rigorous, f"rigorous {detail}", strict=True)
+            conds.append(dataclasses.replace(c, method=METHODS[key]))
             continue
         # not proven within the limit: say so, and report the best value found instead
         found = min(bd.optimized, bd.sampled)

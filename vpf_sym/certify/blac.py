@@ -335,7 +335,7 @@ def lac_conditions(scenario, robot, oc, b: dict, g: dict, info: dict, a2_req: fl
         f"fade of a cut: excluded; "
         f"{chk['off']} with the LAC off, Gamma_T, where the drift alone gives "
         f"min {chk['min_mu_off']:.3g}: see [GT])", strict=True))
-    conds[-1] = _with_method(conds[-1], "sampled (BEM fields)")
+    conds[-1] = _with_method(conds[-1], "sampled (the built controller's fields)")
     regions = gamma_t_regions(oc, info["field"])
     if regions and all(isinstance(c.rest_phi, ca.Function) and isinstance(c.blac_ft, ca.Function)
                        for c, *_ in regions):

@@ -331,8 +331,10 @@ def certify(scenario, margin: float | None = None, *, rel_gap: float = 0.1,
         conds.append(_condition(
             "[8b] C_qdot > v_bar_n / (delta_d a_min inf m)", name, cq_req, g["c_qdot"],
             f"v_bar_n = {vbar_n:.6g}, delta_d = {oc.delta_d:.6g}, a_min = 1", strict=True))
-        conds.append(_condition("alpha1'' linear up to the declared speed: v_sat >= v_bar_n",
-                                name, vbar_n, g["v_sat"], "saturation of the brake",))
+        conds.append(dataclasses.replace(_condition(
+            "alpha1'' linear up to the declared speed: v_sat >= v_bar_n", name, vbar_n,
+            g["v_sat"], "saturation of the brake"),
+            method="declared speed (an assumption, checked by simulation)"))
         if info:
             lac_conds, lac_notes = _blac.lac_conditions(scenario, robot, oc, b, g, info,
                                                         a2_req, opts)
