@@ -8,8 +8,9 @@ Run: ``python benchmarks/bench_certify.py [--quick] [--no-ur5]``.
    final gap between the rigorous bound and the best value found (target <= 10 %).
 3. The ``ur5`` joint-space scenario ur5-ball (target <= 10 min): same columns, with a time
    limit per bound (``--ur5-time``, default 200 s; ``inf m`` stops on its gap first). Its
-   ``D^-1`` terms use the residual forms of ``quadform.py`` and ``sup (-phi_n)`` the closed
-   form over the velocity ball of ``velocity_sup.py``.
+   ``D^-1`` terms use the residual forms of ``quadform.py`` (enclosed in affine arithmetic,
+   ``_affine.py``) and ``sup (-phi_n)`` the closed form over the velocity ball of
+   ``velocity_sup.py``.
 4. Tightness of that ``sup (-phi_n)`` enclosure on boxes of half-width ``h`` around the
    worst state IPOPT finds (``--tightness``): the rigorous upper bound over the box, the
    largest of 4000 sampled values in it, and the excess; it shows where branch-and-bound

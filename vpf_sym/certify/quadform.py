@@ -14,9 +14,11 @@ symmetric positive definite, ``r_a = a - D x*``, ``r_b = b - D y*``):
     D^{-1} a &= y^* + M^* r + D^{-1} s,\qquad s = (I - D M^*)\, r .
 
 The first terms of each right-hand side are plain SX expressions of ``z`` (no inverse), bounded
-by the centred form; the last term is second order in the box width (``r``, ``s`` vanish at
-the centre). It is bounded in the metric of the centre: with a float ``G ~ chol(D(c))^-1`` (any
-invertible ``G``), ``D~ = G D G^T``, ``E = D~ - I`` and ``beta >= ||E||_2`` over the box
+in affine arithmetic (:mod:`~vpf_sym.certify._affine`; the centred form when ``USE_AFFINE`` is
+off), as are ``D`` and the vectors over the box; the last term is second order in the box width
+(``r``, ``s`` vanish at the centre). It is bounded in the metric of the centre: with a float
+``G ~ chol(D(c))^-1`` (any invertible ``G``), ``D~ = G D G^T``, ``E = D~ - I`` and
+``beta >= ||E||_2`` over the box
 (interval matrix products with the enclosure of ``D(Z)``), ``D^-1 = G^T D~^-1 G`` and
 
 .. math::
@@ -47,116 +49,28 @@ import casadi as ca
 import numpy as np
 
 from vpf_sym.certify import interval as iv
+from vpf_sym.certify._residual_ops import (  # noqa: F401 - re-exported for velocity_sup
+    _imv,
+    _mv,
+    _norm_up,
+    _ParamSX,
+    _product_up,
+    _pt,
+    _spectral_up,
+    _sqrt_up,
+)
 from vpf_sym.certify.interval import Interval
-from vpf_sym.certify.solve_form import _matmul, _perron
-from vpf_sym.certify.sx_interval import IntervalFunction, SXIntervalEvaluator, _check_box
+from vpf_sym.certify.solve_form import _matmul
+from vpf_sym.certify.sx_interval import IntervalFunction, _check_box
 from vpf_sym.exceptions import InputError
 
 __all__ = ["BilinearForm", "NormForm", "RayleighForm"]
 
 _EPS = np.finfo(float).eps
-
-
-class _ParamSX:
-    """``y = f(z, p)`` (k outputs) with the centred form in ``z`` only: ``p`` holds float
-    parameters, one row per box, that enter as exact (degenerate) intervals. ``centred=False``:
-    the natural extension only (no Jacobian)."""
-
-    def __init__(self, z: ca.SX, p: ca.SX, expr: ca.SX, name: str, centred: bool = True):
-        self.nz, self.k = z.numel(), expr.numel()
-        w = ca.vertcat(z, p)
-        expr = ca.densify(ca.vec(expr))
-        self._f = SXIntervalEvaluator(ca.Function(name, [w], [expr]))
-        self.centred = centred and not self._f.discontinuous
-        self._jac = None
-        if self.centred:
-            jac = ca.jacobian(expr, z)
-            rows, cols = jac.sparsity().get_triplet()
-            self._rows, self._cols = np.asarray(rows, int), np.asarray(cols, int)
-            self._jac = SXIntervalEvaluator(ca.Function(f"{name}_jz", [w], [jac]))
-            self.centred = not self._jac.discontinuous
-
-    def enclose(self, box: Interval, p: np.ndarray) -> tuple[Interval, Interval | None]:
-        """Enclosure (nb, k) of ``f`` over each box with its row of ``p``, and of ``df/dz``
-        (nb, k, nz) (None for the natural extension)."""
-        nb = box.lo.shape[0]
-        w = Interval(np.hstack([box.lo, p]), np.hstack([box.hi, p]))
-        nat = self._f(w)[0]
-        if self._jac is None:
-            return nat, None
-        jn = self._jac(w)[0]
-        jlo, jhi = np.zeros((nb, self.k, self.nz)), np.zeros((nb, self.k, self.nz))
-        jlo[:, self._rows, self._cols], jhi[:, self._rows, self._cols] = jn.lo, jn.hi
-        jac = Interval(jlo, jhi)
-        if not self.centred:
-            return nat, jac
-        c = np.clip(box.mid, box.lo, box.hi)
-        cw = np.hstack([c, p])
-        acc = self._f(Interval(cw, cw))[0]
-        dx = iv.sub(box, Interval(c, c))
-        terms = iv.mul(jac, Interval(dx.lo[:, None, :], dx.hi[:, None, :]))
-        for j in range(self.nz):
-            acc = iv.add(acc, Interval(terms.lo[:, :, j], terms.hi[:, :, j]))
-        return iv.intersect(nat, acc), jac
-
-
-def _sqrt_up(x: np.ndarray) -> np.ndarray:
-    """Upper bound of ``sqrt(x)`` for ``x >= 0`` upper bounds (``sqrt`` is correctly rounded)."""
-    x = np.maximum(x, 0.0)
-    return iv.sqrt(Interval(x, x)).hi
-
-
-def _product_up(*factors) -> np.ndarray:
-    """Upper bound of the exact product of non-negative upper bounds (arrays or floats); an
-    infinite factor makes the bound infinite, even times 0."""
-    arrs = np.broadcast_arrays(*[np.asarray(f, float) for f in factors])
-    acc = Interval(arrs[0], arrs[0])
-    for f in arrs[1:]:
-        acc = iv.mul(acc, Interval(f, f))
-    bad = np.zeros(acc.hi.shape, dtype=bool)
-    for f in arrs:
-        bad |= ~np.isfinite(f)
-    return np.where(bad, np.inf, acc.hi)
-
-
-def _pt(a: np.ndarray) -> Interval:
-    return Interval(a, a)
-
-
-def _imv(A: Interval, x: Interval) -> Interval:
-    """Interval matrix-vector products (nb, k, j) x (nb, j) -> (nb, k), outward rounded."""
-    y = _matmul(A, Interval(x.lo[:, :, None], x.hi[:, :, None]))
-    return Interval(y.lo[:, :, 0], y.hi[:, :, 0])
-
-
-def _norm_up(x: Interval) -> np.ndarray:
-    """Upper bound of ``|x|`` (Euclidean, last axis, or Frobenius of (nb, k, j)) over each box."""
-    sq = iv.sq(x)
-    lo, hi = sq.lo.reshape(sq.lo.shape[0], -1), sq.hi.reshape(sq.hi.shape[0], -1)
-    acc = Interval(lo[:, 0], hi[:, 0])
-    for j in range(1, lo.shape[1]):
-        acc = iv.add(acc, Interval(lo[:, j], hi[:, j]))
-    return _sqrt_up(acc.hi)
-
-
-def _spectral_up(E: Interval) -> np.ndarray:
-    """Upper bound of ``||A||_2`` over the **symmetric** matrices ``A`` in the interval
-    matrices ``E`` (nb, n, n): ``||A||_2 = rho(A) <= rho(|E|) <= max_i (|E| s)_i / s_i`` for any
-    ``s > 0`` (Collatz-Wielandt; ``s`` the approximate Perron vector), and ``<= ||E||_F``;
-    the smaller one, rounded up (sums of non-negative terms)."""
-    n = E.lo.shape[1]
-    mag = np.maximum(np.abs(E.lo), np.abs(E.hi))
-    slack = 1.0 + 4.0 * (n * n + 2) * _EPS
-    fro = _sqrt_up((mag * mag).sum(axis=(1, 2)) * slack)
-    with np.errstate(invalid="ignore", over="ignore"):
-        sv = _perron(np.where(np.isfinite(mag), mag, 1e300))
-        cw = (np.einsum("bij,bj->bi", mag, sv) / sv).max(axis=1) * slack
-    cw = np.where(np.isfinite(cw), cw, np.inf)
-    return np.minimum(fro, cw) * (1.0 + 4.0 * _EPS)
-
-
-def _mv(Ms: np.ndarray, v: np.ndarray) -> np.ndarray:
-    return np.einsum("bij,bj->bi", Ms, v)
+# Affine arithmetic (:mod:`._affine`) for the enclosures of ``D``, the vectors and the main
+# parts (instead of centred forms): much tighter on the CRBA chain of ``D(q)`` (ur5 band:
+# sup(-phi_n) bound 167 instead of 484 after 6.1e4 boxes), ~15 % more CPU per box.
+USE_AFFINE = True
 
 
 @dataclass(frozen=True)
@@ -192,15 +106,20 @@ class _InverseForm(IntervalFunction):
         self._z, self._D, self.sign, self._Dq = z, D, float(sign), Dq
         self.n, self.m, self.k = z.numel(), 1, D.shape[0]
         vec = ca.vertcat(*[ca.vec(v) for v in vecs])
+        self.use_affine = USE_AFFINE
         self._centre = ca.Function(f"{name}_centre", [z], [ca.vertcat(ca.vec(D), vec)])
-        self._Dfun = IntervalFunction(ca.Function(f"{name}_D", [z], [ca.vec(D)]))
-        self._vfun = IntervalFunction(ca.Function(f"{name}_vecs", [z], [vec]))
+        self._Dfun = IntervalFunction(ca.Function(f"{name}_D", [z], [ca.vec(D)]),
+                                      affine=self.use_affine)
+        self._vfun = IntervalFunction(ca.Function(f"{name}_vecs", [z], [vec]),
+                                      affine=self.use_affine)
         self._Gsym = ca.SX.sym("G", self.k, self.k)
         self._qfun = self._Dqfun = None
         if Dq is not None:  # D over the box of q(Z) too: tighter than through the chart
             qs, Dqs, q = Dq
-            self._qfun = IntervalFunction(ca.Function(f"{name}_q", [z], [q]))
-            self._Dqfun = IntervalFunction(ca.Function(f"{name}_Dq", [qs], [ca.vec(Dqs)]))
+            self._qfun = IntervalFunction(ca.Function(f"{name}_q", [z], [q]),
+                                          affine=self.use_affine)
+            self._Dqfun = IntervalFunction(ca.Function(f"{name}_Dq", [qs], [ca.vec(Dqs)]),
+                                           affine=self.use_affine)
         self.centred = False
 
     def __call__(self, *args):
@@ -229,7 +148,11 @@ class _InverseForm(IntervalFunction):
         Ms[bad], G[bad] = 0.0, 0.0
         if not remainder:
             return _BoxData(Ms, G, vals[:, k * k:])
-        Dv, dD = self._Dfun.enclose(box, with_jacobian=True)
+        if self.use_affine:
+            Dv, slopes = self._Dfun.affine_slopes(box)
+            dD = Interval(-slopes, slopes)
+        else:
+            Dv, dD = self._Dfun.enclose(box, with_jacobian=True)
         if self._qfun is not None and self._Dqfun is not None:
             Dv = iv.intersect(Dv, self._Dqfun.enclose(self._qfun.enclose(box)))
         Dm = Interval(Dv.lo.reshape(nb, k, k, order="F"), Dv.hi.reshape(nb, k, k, order="F"))
@@ -302,7 +225,8 @@ class RayleighForm(_InverseForm):
         super().__init__(z, D, [a], name, sign, Dq)
         self._args = (z, D, a, name)
         ys = ca.SX.sym("ys", self.k)
-        self._main = _ParamSX(z, ys, 2 * ca.dot(a, ys) - ca.bilin(D, ys, ys), f"{name}_main")
+        self._main = _ParamSX(z, ys, 2 * ca.dot(a, ys) - ca.bilin(D, ys, ys), f"{name}_main",
+                              affine=self.use_affine)
         self.function = ca.Function(name, [z], [sign * ca.dot(a, ca.solve(D, a))])
 
     def negated(self) -> RayleighForm:
@@ -341,7 +265,8 @@ class BilinearForm(_InverseForm):
         k = self.k
         xs, ys = ca.SX.sym("xs", k), ca.SX.sym("ys", k)
         main = g0 + ca.dot(a, ys) + ca.dot(xs, b - D @ ys)
-        self._main = _ParamSX(z, ca.vertcat(xs, ys), main, f"{name}_main")
+        self._main = _ParamSX(z, ca.vertcat(xs, ys), main, f"{name}_main",
+                              affine=self.use_affine)
         self.function = ca.Function(name, [z], [sign * (g0 + ca.dot(a, ca.solve(D, b)))])
 
     def negated(self) -> BilinearForm:
@@ -393,7 +318,8 @@ class NormForm(_InverseForm):
         k = self.k
         ys, Ms = ca.SX.sym("ys", k), ca.SX.sym("Ms", k, k)
         wm = ys + Ms @ (a - D @ ys)
-        self._main = _ParamSX(z, ca.vertcat(ys, ca.vec(Ms)), ca.sumsqr(P @ wm), f"{name}_main")
+        self._main = _ParamSX(z, ca.vertcat(ys, ca.vec(Ms)), ca.sumsqr(P @ wm), f"{name}_main",
+                              affine=self.use_affine)
         self.function = ca.Function(name, [z], [sign * ca.sumsqr(P @ ca.solve(D, a))])
 
     def negated(self) -> NormForm:

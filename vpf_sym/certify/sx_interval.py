@@ -26,6 +26,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
@@ -34,6 +35,9 @@ from vpf_sym.certify import interval as iv
 from vpf_sym.certify import interval_elementary as ie
 from vpf_sym.certify.interval import Interval
 from vpf_sym.exceptions import InputError
+
+if TYPE_CHECKING:
+    from vpf_sym.certify._affine import AffineEvaluator
 
 __all__ = ["IntervalFunction", "SXIntervalEvaluator", "UnsupportedOperationError"]
 
@@ -181,6 +185,24 @@ class SXIntervalEvaluator:
         self.discontinuous = bool(ops_seen & _DISCONTINUOUS)
         self._out_nnz = [fn.sparsity_out(i).nnz() for i in range(fn.n_out())]
         self._in_nnz = [fn.sparsity_in(i).nnz() for i in range(fn.n_in())]
+        self._affine: AffineEvaluator | None = None
+
+    def _affine_evaluator(self) -> AffineEvaluator:
+        if self._affine is None:
+            from vpf_sym.certify._affine import AffineEvaluator
+
+            self._affine = AffineEvaluator(self)
+        return self._affine
+
+    def affine(self, *inputs: Interval) -> list[Interval]:
+        """As :meth:`__call__`, in affine arithmetic with intervals
+        (:class:`~vpf_sym.certify._affine.AffineEvaluator`; built on first use): keeps the
+        first-order correlations of long chains, so its enclosures are usually tighter."""
+        return self._affine_evaluator()(*inputs)
+
+    def _affine_forms(self, *inputs: Interval):
+        """The affine output forms and their noise columns (``AffineEvaluator.forms``)."""
+        return self._affine_evaluator().forms(*inputs)
 
     def __call__(self, *inputs: Interval) -> list[Interval]:
         """Enclose every output nonzero over a batch of boxes.
@@ -246,6 +268,9 @@ class IntervalFunction:
         f: ``casadi.Function`` with one dense vector input (n,) and one output (m,) (or a scalar).
         continuous: declare ``f`` Lipschitz-continuous so the centred form is used even though
             its algorithm has discontinuous operations; ``None`` decides from the algorithm.
+        affine: also intersect with the affine-arithmetic enclosure (:mod:`._affine`): ~5x
+            the cost of a natural pass, much tighter on long chains (the ur5 inertia ``D(q)``:
+            1.5-2x the sampled range instead of 2.5-5x for the centred form).
 
     Attributes:
         n, m: input and output sizes.
@@ -253,7 +278,8 @@ class IntervalFunction:
         centred: whether :meth:`enclose` uses the mean-value form.
     """
 
-    def __init__(self, f: ca.Function, continuous: bool | None = None):
+    def __init__(self, f: ca.Function, continuous: bool | None = None, affine: bool = False):
+        self.affine = bool(affine)
         fn = _as_sx_function(f)
         if fn.n_in() != 1 or fn.n_out() != 1:
             raise InputError(
@@ -292,12 +318,29 @@ class IntervalFunction:
         """``-f`` (for infima; subclasses with their own enclosures return their own kind)."""
         x = ca.SX.sym("x", self.n)
         return IntervalFunction(ca.Function(f"neg_{self.function.name()}", [x],
-                                            [-self.function(x)]), continuous=self.centred)
+                                            [-self.function(x)]), continuous=self.centred,
+                                affine=self.affine)
 
     def natural(self, box: Interval) -> Interval:
         """Natural interval extension over boxes ``box`` (``lo``/``hi`` (nboxes, n)) -> (nboxes,
         m)."""
         return self._parts.f(box)[0]
+
+    def affine_slopes(self, box: Interval) -> tuple[Interval, np.ndarray]:
+        """Natural enclosure intersected with the affine one (nb, m), and the affine slopes
+        (nb, m, n) >= 0: ``|coefficient of x_j's noise symbol| / radius_j``, a first-order
+        sensitivity ``~ |df/dx_j|`` without a Jacobian pass, plus the nonlinear error shared
+        in proportion to the widths (a split heuristic, not a bound)."""
+        box = _check_box(box, self.n)
+        forms, cols = self._parts.f._affine_forms(box)
+        out = forms[0]
+        enc = iv.intersect(self.natural(box), Interval(out.lo, out.hi))
+        nb = box.lo.shape[0]
+        slopes = np.zeros((nb, self.m, self.n))
+        from vpf_sym.certify._residual_ops import _affine_slopes
+
+        slopes[:, :, cols] = _affine_slopes(out.a, out.e, 0.5 * (box.hi - box.lo)[:, cols])
+        return enc, slopes
 
     def jacobian_enclosure(self, box: Interval) -> Interval:
         """Enclosure of the Jacobian over each box: ``lo``/``hi`` of shape (nboxes, m, n)."""
@@ -322,6 +365,10 @@ class IntervalFunction:
         """
         box = _check_box(box, self.n)
         nat = self.natural(box)
+        if self.affine:
+            nat = iv.intersect(nat, self._parts.f.affine(box)[0])
+            if not with_jacobian:  # the centred form's Jacobian pass costs more than it adds
+                return nat
         if not (self.centred or with_jacobian):
             return nat
         jac = self.jacobian_enclosure(box)

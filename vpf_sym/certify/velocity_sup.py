@@ -30,12 +30,14 @@ dimensions and 12 root boxes instead of 14 and 144).
 
 Over a box of ``y`` the ``D^-1`` terms use the residual identities of
 :mod:`~vpf_sym.certify.quadform`: ``w = D^-1 e_n = w_m + delta``, ``w_m = x* + M*(e - D x*)``,
-``|delta| <= rho = ||G^T|| kappa |G s|``. ``A + V |K_d^T w_m|`` and ``w_m`` are one centred
-form (first-order variations cancel), ``|b - K_d^T w_m| <= ||K_d^T G^T|| kappa |G s|``;
-``Q`` is enclosed as ``sum_k [w_k] [Gamma_k(q)] - [H]`` with ``[w] = [w_m] +- rho`` and the
-Christoffel matrices over the box of ``q`` (natural extensions: ``Q`` is multiplied by
-``V^2``), ``lambda_+`` by the spectral norm of ``[Q] - sigma I`` about the centre ``sigma``
-of the midpoint's spectrum (:func:`_lambda_max_up`).
+``|delta_k| <= rho_k = |G e_k| kappa |G s|`` (per component: the column norms of ``G``; the
+light wrists make ``||G^T||`` large in a few directions only). ``A + V |K_d^T w_m|`` and
+``w_m`` are one enclosure (affine arithmetic, :mod:`~vpf_sym.certify._affine`: first-order
+variations cancel), ``|b - K_d^T w_m| <= ||K_d^T G^T|| kappa |G s|``; ``Q`` is enclosed as
+``sum_k [w_k] [Gamma_k(q)] - [H]`` with ``[w] = [w_m] +- rho``, the Christoffel matrices
+over the box of ``q`` (natural extensions: ``Q`` is multiplied by ``V^2``),
+``lambda_+`` by the spectral norm of ``[Q] - sigma I`` about the centre ``sigma`` of the
+midpoint's spectrum (:func:`_lambda_max_up`).
 
 The value reported at a point is ``-phi_n(q, v*)`` at a state of the set: ``v*`` is
 ``V b / |b|`` improved by three fixed-point steps ``v <- V (b + 2 Q v) / |b + 2 Q v|`` (the
@@ -107,6 +109,15 @@ def _lambda_max_up(Q: Interval, eps: np.ndarray) -> np.ndarray:
     up = iv.add(_pt(sigma), _pt(_spectral_up(iv.sub(Q, shift)))).hi
     up = iv.add(_pt(up), _pt(eps)).hi
     return np.where(ok & ~np.isnan(up), np.maximum(up, 0.0), np.inf)
+
+
+def _col_norms_up(G: np.ndarray) -> np.ndarray:
+    """Upper bounds (nb, n) of the Euclidean norms of the columns of float matrices (nb, n, n)."""
+    sq = iv.sq(_pt(G))
+    acc = Interval(sq.lo[:, 0, :], sq.hi[:, 0, :])
+    for i in range(1, G.shape[1]):
+        acc = iv.add(acc, Interval(sq.lo[:, i, :], sq.hi[:, i, :]))
+    return _sqrt_up(acc.hi)
 
 
 def _dot_iv(a: Interval, u: np.ndarray) -> Interval:
@@ -188,8 +199,11 @@ class VelocityBallSup(_InverseForm):
         p = ca.vertcat(xs, y0, ca.vec(Ms))
         wm = xs + Ms @ (e_n - D @ xs)
         main = -(ca.dot(e_n, y0) + ca.dot(xs, F0 - D @ y0)) + V * ca.norm_2(K.T @ wm)
-        # main and w_m in one centred form (the split heuristic uses the first row)
-        self._main = _ParamSX(y, p, ca.vertcat(main, wm), f"{name}_main")
+        # main and w_m in one enclosure (the split heuristic uses the first row). (Q(w_m) as
+        # a third part, to intersect Q with Q(w_m) + sum_k (w - w_m)_k Gamma_k, did not move
+        # the ur5 bound at 2e4 boxes and cost 45 % more per box.)
+        self._main = _ParamSX(y, p, ca.vertcat(main, wm), f"{name}_main",
+                              affine=self.use_affine)
         # the Christoffel matrices Gamma_k(q) (symmetric, column-major (n, n, n)) over the
         # box of q, and H over the box of y: natural extensions (they enter Q linearly)
         qs = ca.SX.sym("qs", n)
@@ -199,8 +213,9 @@ class VelocityBallSup(_InverseForm):
         gam = ca.vertcat(*[ca.vec(ca.substitute(gq, ws, ca.DM(np.eye(n)[:, k])))
                            for k in range(n)])
         self._gam = SXIntervalEvaluator(ca.Function(f"{name}_gamma", [qs], [ca.densify(gam)]))
-        self._qy = IntervalFunction(ca.Function(f"{name}_q", [y], [q]))
-        self._H = IntervalFunction(ca.Function(f"{name}_H", [y], [ca.vec(H)]))
+        self._qy = IntervalFunction(ca.Function(f"{name}_q", [y], [q]), affine=self.use_affine)
+        self._H = IntervalFunction(ca.Function(f"{name}_H", [y], [ca.vec(H)]),
+                                   affine=self.use_affine)
 
         def quad(w):  # Q(w) = sum_k w_k Gamma_k - H = 1/2 d^2 (w^T c(q, v)) / dv^2 - H
             return ca.substitute(ca.hessian(ca.dot(w, coriolis(q, vs)), vs)[0] / 2, vs,
@@ -257,10 +272,15 @@ class VelocityBallSup(_InverseForm):
         gs = _spectral_up(_matmul(_pt(Gt), Gi))  # ||G^T||_2^2 (G^T G symmetric)
         with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
             eps_b = _product_up(kg, d.kappa, s)  # |b - b_m|
-            rho = _product_up(_sqrt_up(gs), d.kappa, s)  # |w - w_m|
+            # |(w - w_m)_k| = |(G e_k)^T D~^-1 G s| <= |G e_k| kappa |G s| (D~ = G D G^T): per
+            # component, with the column norms of G, not ||G^T||_2 (the light wrists make
+            # ||D^-1|| large in a few directions only); and <= ||G^T||_2 kappa |G s|
+            gcol = _col_norms_up(d.G)  # (nb, n): |G e_k|
+            rho = np.minimum(_product_up(gcol, d.kappa[:, None], s[:, None]),
+                             _product_up(_sqrt_up(gs), d.kappa, s)[:, None])  # (nb, n)
             rho = np.where(np.isnan(rho), np.inf, rho)
             w = iv.add(Interval(mw.lo[:, 1:], mw.hi[:, 1:]),
-                       Interval(-rho[:, None], rho[:, None]))  # contains D^-1 e_n
+                       Interval(-rho, rho))  # contains D^-1 e_n
             quad = self._quad_bound(box, w, Kt)
             terms = [
                 _product_up(re, rf, d.kappa),  # -e^T D^-1 F0 beyond its main part
@@ -279,8 +299,9 @@ class VelocityBallSup(_InverseForm):
         """Upper bound (nb,) of ``sup_{|v| <= V} (b^T v + v^T Q v) - V |b|`` over the boxes,
         given an enclosure ``w`` (nb, n) of ``D^-1 e_n`` (module docstring)."""
         n, V, nb = self.k, self.radius, box.lo.shape[0]
-        gam = self._gam(self._qy.natural(box))[0]  # (nb, n^3): Gamma_k, column-major
-        Hm = self._H.natural(box)
+        # (nb, n^3): Gamma_k, column-major; affine hulls of q and H when enabled
+        gam = self._gam(self._qy.enclose(box) if self.use_affine else self._qy.natural(box))[0]
+        Hm = self._H.enclose(box) if self.use_affine else self._H.natural(box)
         acc = iv.neg(Interval(Hm.lo.reshape(nb, n, n), Hm.hi.reshape(nb, n, n)))
         for k in range(n):
             g = Interval(gam.lo[:, k * n * n:(k + 1) * n * n].reshape(nb, n, n),
