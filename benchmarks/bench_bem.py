@@ -379,6 +379,73 @@ def _print_large(freq: int) -> None:
           f"{r['peak_gib']:.1f} |")  # fmt: skip
 
 
+MIRROR_CASES = [(4, "aligned"), (5, "aligned"), (6, "aligned"), (6, "straddling")]
+
+
+def mirror_box(dim: int, mesh: str) -> dict:
+    """Mirror solve (``bem._mirror``) between the rounded boxes of the 6-D band fields (sides
+    0.6 / 0.5 / 0.7 / ..., rho = 0.03, band 0.3: ``_levelmaps.RoundedBoxMap``) with the exact
+    even harmonic ``u = 1 + sum a_j x_j^2``, ``sum a_j = 0`` as Dirichlet data: inner-boundary
+    flux error (max / max exact) and interior error at 200 band points 0.1 <= q/delta <= 0.9
+    (max, mean; / max |u|). ``aligned``: 2 flat + 1 arc cells per orthant axis (edges on cell
+    boundaries); ``straddling``: 2 uniform cells per orthant axis, patches across the edges
+    (``control._nd_mesh``)."""
+    from vpf_sym.bem._levelmaps import RoundedBoxLevel, RoundedBoxMap
+    from vpf_sym.bem._mirror import solve_mirror
+    from vpf_sym.bem.shapes import _patches_boundary
+
+    c = np.zeros(dim)
+    half = np.array([0.3, 0.25, 0.35, 0.3, 0.2, 0.3])[:dim]
+    lo, hi, rho, delta = c - half, c + half, 0.03, 0.3
+    a = np.array([1.0, -0.5, 0.7, -1.2, 0.4, -0.4])[:dim]
+    a[-1] -= a.sum()
+
+    def surf(r: float):
+        if mesh == "aligned":
+            counts = np.full(dim, 4)
+            b = np.full(dim, 0.5)
+        else:
+            counts, b = np.full(dim, 4), half / (half + r * np.pi / 4)
+        return _patches_boundary(dim, counts, RoundedBoxMap(lo, hi, r, b),
+                                 RoundedBoxLevel(lo, hi, r), orthant=True)
+
+    def u(x):
+        return 1.0 + (x**2) @ a
+
+    t0 = time.perf_counter()
+    dom = bem.Domain(outer=surf(rho + delta), holes=[surf(rho)])
+    sol = solve_mirror(dom, c, dirichlet=u)
+    setup = time.perf_counter() - t0
+    hole = dom.holes[0]
+    nb = dom.outer.size
+    exact_flux = np.sum(2 * hole.nodes * a * dom.domain_normals(1), axis=1)
+    flux = np.abs(sol.base.boundary_flux[nb:] - exact_flux).max() / np.abs(exact_flux).max()
+    rng = np.random.default_rng(1)
+    d = rng.normal(size=(200, dim))
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    qt, t_lo, t_hi = rng.uniform(0.1, 0.9, 200) * delta, np.zeros(200), np.full(200, 5.0)
+    lev = RoundedBoxLevel(lo, hi, rho).level
+    for _ in range(60):
+        tm = 0.5 * (t_lo + t_hi)
+        up = lev(d * tm[:, None]) > qt
+        t_hi, t_lo = np.where(up, tm, t_hi), np.where(up, t_lo, tm)
+    x = d * t_lo[:, None]
+    e = np.abs(sol.potential(x) - u(x)) / np.abs(u(x)).max()
+    return {"unknowns": sol.diagnostics.unknowns, "setup": setup, "flux": flux,
+            "max": e.max(), "mean": e.mean()}
+
+
+def _print_mirror() -> None:
+    print("\n## Mirror solve on rounded-box bands (rho = 0.1 delta), exact harmonic quadratic\n")
+    print("| N | mesh | unknowns (orthant) | assembly + solve [s] | hole flux err | "
+          "interior err max, mean |")
+    print("|---|---|---|---|---|---|")
+    for dim, mesh in MIRROR_CASES:
+        r = mirror_box(dim, mesh)
+        print(f"| {dim} | {mesh} | {r['unknowns']} | {r['setup']:.0f} | {r['flux']:.1e} | "
+              f"{r['max']:.1e}, {r['mean']:.1e} |")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="smallest sizes only (smoke run)")
@@ -386,11 +453,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--large", type=int, metavar="FREQ", default=0,
                     help="3-D shell only, 40 FREQ^2 unknowns (22: 19,360)")  # fmt: skip
     ap.add_argument("--nd", action="store_true", help="N-D shells only (N = 4, 5, 6)")
+    ap.add_argument("--mirror", action="store_true",
+                    help="mirror solves on rounded-box bands only (N = 4, 5, 6; minutes)")
     args = ap.parse_args(argv)
     print(f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}\n")  # fmt: skip
     if args.large:
         _print_large(args.large)
+        return 0
+    if args.mirror:
+        _print_mirror()
         return 0
     if args.nd:
         _print_nd(args.quick)

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vpf_sym.bem.green import sphere_area
+from vpf_sym.exceptions import GeometryError
 
 _GAUSS_FAR = {4: 3}  # Gauss points per axis of the far-field rule by N (else 2): pairs
 # closer than ~ETA diameters get the adaptive rule (_patch_quad), beyond it 2^(N-1) points err
@@ -176,21 +177,36 @@ def self_single(geom: PatchGeometry, idx: np.ndarray) -> np.ndarray:
     return total / ((dim - 2) * sphere_area(dim))
 
 
-def cells(dim: int, counts: np.ndarray, fmap: SphereMap | BoxMap) -> PatchGeometry:
-    """The cells of all 2N facets (facet k = 0..N-1, side -1 then +1, grid order)."""
+def cells(dim: int, counts: np.ndarray, fmap: SphereMap | BoxMap,
+          orthant: bool = False) -> PatchGeometry:
+    """The cells of all 2N facets (facet k = 0..N-1, side -1 then +1, grid order).
+
+    ``orthant``: only the cells of the positive orthant of the cube (side +1, every tangent
+    centre coordinate > 0; needs even ``counts`` so that no cell straddles ``u_j = 0``), the
+    patches of a mirror-symmetric solve (:mod:`._mirror`).
+    """
+    if orthant and np.any(np.asarray(counts) % 2):
+        raise GeometryError(
+            "orthant patches need an even cell count on every axis, got "
+            f"{np.asarray(counts).tolist()}"
+        )
     centre, half, axis = [], [], []
     for k in range(dim):
         cen, hf = facet_cells(dim, counts, k)
-        for side in (-1.0, 1.0):
+        if orthant:
+            cen = cen[np.all(cen > 0, axis=1)]
+        for side in (1.0,) if orthant else (-1.0, 1.0):
             centre.append(np.insert(cen, k, side, axis=1))
             half.append(np.tile(np.insert(hf, k, 0.0), (len(cen), 1)))
             axis.append(np.full(len(cen), k))
     return PatchGeometry(fmap, np.concatenate(centre), np.concatenate(half), np.concatenate(axis))
 
 
-def build_patches(dim: int, counts: np.ndarray, fmap: SphereMap | BoxMap) -> dict:
-    """All patch data of a mapped cube-facet grid (see :class:`~vpf_sym.bem.Boundary`)."""
-    geom = cells(dim, counts, fmap)
+def build_patches(dim: int, counts: np.ndarray, fmap: SphereMap | BoxMap,
+                  orthant: bool = False) -> dict:
+    """All patch data of a mapped cube-facet grid (see :class:`~vpf_sym.bem.Boundary`);
+    ``orthant``: the positive-orthant cells only (see :func:`cells`)."""
+    geom = cells(dim, counts, fmap, orthant)
     n = len(geom.axis)
     idx = np.arange(n)
     nodes, _, normals = geom.surface(geom.centre, geom.axis)
@@ -205,8 +221,9 @@ def build_patches(dim: int, counts: np.ndarray, fmap: SphereMap | BoxMap) -> dic
             geom.surface(geom.centre + step, geom.axis)[0]
             - geom.surface(geom.centre - step, geom.axis)[0], axis=1))  # fmt: skip
     if fmap.congruent:  # every facet is an image of facet 0 under a symmetry of the sphere
-        per = n // (2 * dim)
-        s_self = np.tile(self_single(geom, idx[:per]), 2 * dim)
+        facets = dim if orthant else 2 * dim
+        per = n // facets
+        s_self = np.tile(self_single(geom, idx[:per]), facets)
     else:
         s_self = self_single(geom, idx)
     return {

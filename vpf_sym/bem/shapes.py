@@ -75,8 +75,11 @@ def _triangles(vertices: np.ndarray, faces: np.ndarray, region) -> Boundary:
     )  # fmt: skip
 
 
-def _patches_boundary(dim: int, counts: np.ndarray, fmap, region) -> Boundary:
-    data = _patches.build_patches(dim, counts, fmap)
+def _patches_boundary(dim: int, counts: np.ndarray, fmap, region,
+                      orthant: bool = False) -> Boundary:
+    """Patch boundary of a cube-facet grid ``counts`` mapped by ``fmap``; ``orthant``: only
+    the positive-orthant patches (even ``counts``; for :func:`vpf_sym.bem._mirror.solve`)."""
+    data = _patches.build_patches(dim, counts, fmap, orthant)
     h = float(data.pop("h"))  # type: ignore[arg-type]
     return Boundary(kind="patches", region=region, h=h, **data)  # type: ignore[arg-type]
 

@@ -28,6 +28,19 @@ GMRES_RESTART = 300
 COMPAT_TOL = 1e-2  # pure Neumann: |int dV/dnu| must be below this fraction of int |dV/dnu|
 
 
+def dense_solve(a_mat: np.ndarray, rhs: np.ndarray, method: str) -> tuple[np.ndarray, int, str]:
+    """Solve the dense BEM system: LU up to ``LU_MAX`` unknowns (``method = "auto"``), else
+    GMRES. Returns ``(x, GMRES iterations, method used)``; a singular system is a BemError."""
+    use = method if method != "auto" else ("lu" if len(rhs) <= LU_MAX else "gmres")
+    if use != "lu":
+        x, iters = _gmres(a_mat, rhs)
+        return x, iters, use
+    try:
+        return scipy.linalg.solve(a_mat, rhs, check_finite=False), 0, use
+    except (np.linalg.LinAlgError, ValueError) as e:
+        raise BemError(f"the boundary-element system is singular: {e}") from e
+
+
 def _gmres(a: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, int]:
     inv_diag = 1.0 / np.where(np.abs(np.diag(a)) > 0, np.diag(a), 1.0)
     op = spla.LinearOperator(a.shape, matvec=lambda v: a @ (inv_diag * v), dtype=float)
@@ -100,16 +113,7 @@ def solve(
     if pure_neumann:
         a_mat += weights[None, :]  # rank-one fix of the constant: sum_j w_j V_j = 0
     t1 = time.perf_counter()
-    n = len(rhs)
-    use = method if method != "auto" else ("lu" if n <= LU_MAX else "gmres")
-    iters = 0
-    if use == "lu":
-        try:
-            x = scipy.linalg.solve(a_mat, rhs, check_finite=False)
-        except (np.linalg.LinAlgError, ValueError) as e:
-            raise BemError(f"the boundary-element system is singular: {e}") from e
-    else:
-        x, iters = _gmres(a_mat, rhs)
+    x, iters, use = dense_solve(a_mat, rhs, method)
     t2 = time.perf_counter()
     norm = float(np.linalg.norm(rhs)) or 1.0
     residual = float(np.linalg.norm(a_mat @ x - rhs)) / norm
@@ -117,7 +121,7 @@ def solve(
         raise BemError("the boundary-element solve produced non-finite values")
     values = np.where(data.dirichlet, data.values, x)
     flux = np.where(data.dirichlet, x, data.fluxes)
-    diag = Diagnostics(n, t1 - t0, t2 - t1, use, iters, residual)
+    diag = Diagnostics(len(rhs), t1 - t0, t2 - t1, use, iters, residual)
     scale = _assembly.log_scale(domain)
     excess = () if order == 1 else data.excess  # P1: known data enter by their node values
     return Solution(domain, values, flux, data.dirichlet, diag, scale, excess)
