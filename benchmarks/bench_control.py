@@ -20,7 +20,12 @@ one by up to 0.45 (median 0.10) for that box, 0.08 (median 0.03) for the ellipso
 
 Prints Markdown tables. Run: ``python benchmarks/bench_control.py`` (``--quick``: a smoke run
 at a coarse BEM resolution; ``--nd 5 6``: only the harmonic 5-D / 6-D fields, see
-``_nd_table``: ~10 min for N = 5, ~3 min for N = 6 on the loaded test machine).
+``_nd_table``: ~10 min for N = 5, ~3 min for N = 6 on the loaded test machine;
+``--exact 5 6``: the exact-answer ball check of the N-D tables by bins of q_n/delta,
+``_nd_exact``: ~1 min for N = 5, ~3 min for N = 6; ``--nd 6`` also builds the 6-D box,
+~12 min; ``--nd6-loop [--field-in P] [--field-out P]``: the harmonic 6-D box in the ur5
+controller, its confinement / orthogonality checks and the vpf / spf closed loops, see
+``_nd6_loop``).
 """
 
 from __future__ import annotations
@@ -163,12 +168,16 @@ def _nd_table(dims: list[int]) -> None:
         cases = [(f"{n}-D ellipsoid", Ellipsoid((0.0,) * n, ax[:n]), 0.0)]
         if n == 5:
             cases.append((f"{n}-D box", Box((-0.15,) * n, (0.15, 0.2, 0.1, 0.15, 0.25)), 0.03))
+        if n == 6:  # the ur5 joint-space box (sides 0.4; mirror solve, bem._mirror)
+            cases.append((f"{n}-D box", Box((0.8, -1.2, 0.8, -1.7, -1.7, -0.2),
+                                            (1.2, -0.8, 1.2, -1.3, -1.3, 0.2)), 0.03))
         for name, reg, rho in cases:
             t = time.perf_counter()
             f = _spatial_nd.build_nd_field(reg, 0.3, 0.12, rho)
             build = time.perf_counter() - t
             rng = np.random.default_rng(7)
-            c = np.asarray(getattr(reg, "center", np.zeros(n)))
+            c = (np.asarray(reg.center) if isinstance(reg, Ellipsoid)
+                 else 0.5 * (np.asarray(reg.lower) + np.asarray(reg.upper)))
             d = rng.normal(size=(150, n))
             d /= np.linalg.norm(d, axis=1)[:, None]
             qs, lo, hi = rng.uniform(0.15, 0.85, 150) * 0.3, np.zeros(150), np.full(150, 9.0)
@@ -192,12 +201,158 @@ def _nd_table(dims: list[int]) -> None:
                   f"{ae.mean():.2f} |")
 
 
+UR5_BOX6 = {  # ur5-ball.toml with the ball replaced by a box of sides 0.4 on the PD path
+    "name": "ur5-box6", "robot": "ur5", "space": "joint",
+    "start": [2.0, -0.75, 0.75, -1.5, -1.5, 0.0],
+    "target": [0.0, -1.0, 1.0, -1.5, -1.5, 0.0],
+    "pd": {"kp": [0.5, 2.5, 2.5, 2.5, 2.5, 2.5], "kd": [5.0, 5.0, 5.0, 1.0, 1.0, 1.0],
+           "gravity_compensation": True},
+    "steering": {"mode": "vpf", "gains": "default"},
+    "obstacles": [{"name": "box6", "shape": "box", "lower": [0.8, -1.2, 0.8, -1.7, -1.7, -0.2],
+                   "upper": [1.2, -0.8, 1.2, -1.3, -1.3, 0.2], "band": 0.3}],
+    "sim": {"duration": 60.0, "target_tolerance": 0.05},
+}
+
+
+def _nd6_loop(pickle_in: str | None, pickle_out: str | None) -> None:
+    """The harmonic 6-D box field (mirror solve) in the controller: ``u_l`` zero outside the
+    band, faded at ``Gamma_delta``, ``Q_n . Q_t``, ``Q_n = e_n`` on Gamma; then the ur5
+    closed loop (``UR5_BOX6``) with modes vpf and spf. ``pickle_in``: reuse a field pickled
+    by an earlier ``pickle_out`` run (the build takes minutes)."""
+    import dataclasses
+    import pickle
+
+    from vpf_sym.control import bands, build_controller
+    from vpf_sym.scenario.check import check_scenario
+    from vpf_sym.scenario.load import scenario_from_dict
+    from vpf_sym.sim import simulate
+
+    sc = scenario_from_dict(UR5_BOX6)
+    robot = check_scenario(sc)
+    obs = sc.obstacles[0]
+    key = bands._key(obs, 6, "harmonic")
+    t = time.perf_counter()
+    if pickle_in:
+        with open(pickle_in, "rb") as fh:
+            fld = pickle.load(fh)
+    else:  # built directly: bands.py keeps the fallback for 6-D boxes (MIRROR_DEFAULT[6])
+        from vpf_sym.control._spatial_nd import build_nd_field
+
+        delta, dd = bands.band_params(obs)
+        fld = build_nd_field(bands.band_region(obs, 6), delta, dd, bands.ROUNDING * delta)
+    bands.FIELD_CACHE[key] = dataclasses.replace(fld, key=key)
+    fld = bands.band_field(obs, 6)
+    print(f"field: {fld!r}, {time.perf_counter() - t:.0f} s, {fld.diagnostics}")
+    if pickle_out:
+        with open(pickle_out, "wb") as fh:
+            pickle.dump(fld, fh)
+    ctrl = build_controller(sc, robot)
+    steer, f = ctrl.steering[0], ctrl.steering[0].field
+    rng = np.random.default_rng(31)
+    n = 6
+    lo, hi = np.asarray(obs.lower), np.asarray(obs.upper)
+    c = 0.5 * (lo + hi)
+
+    def rays(q):  # points at levels q (m,) on random rays from the centre (bisection)
+        d = rng.normal(size=(len(q), n))
+        d /= np.linalg.norm(d, axis=1)[:, None]
+        a, b = np.zeros(len(q)), np.full(len(q), 9.0)
+        for _ in range(60):
+            m = 0.5 * (a + b)
+            up = f.region.closest(c + m[:, None] * d)[0] - f.rho > q
+            b, a = np.where(up, m, b), np.where(up, a, m)
+        return c + b[:, None] * d
+
+    dq = np.zeros(n)
+    out = rays(rng.uniform(1.0, 1.5, 50) * f.delta)
+    edge = rays(np.full(50, (1 - 1e-4) * f.delta))
+    band = rays(rng.uniform(0.0, 1.0, 400) * f.delta)
+    on = rays(np.zeros(50))
+    s = f.sample(band)
+    umax = max(float(np.linalg.norm(steer.u(q, dq))) for q in band[:50])
+    print(f"max |u_l| outside the band: {max(np.abs(steer.u(q, dq)).max() for q in out):.1e}; "
+          f"at (1 - 1e-4) delta: {max(np.linalg.norm(steer.u(q, dq)) for q in edge):.2e} "
+          f"(max_force {steer.max_force:.3g}, in band up to {umax:.3g}); "
+          f"max |Q_n . Q_t| {np.max(np.abs(np.sum(s.Qn * s.Qt, axis=1))):.1e}; "
+          f"max |Q_n - e_n| on Gamma "
+          f"{np.max(np.linalg.norm(f.Qn(on) - f.region.closest(on)[2], axis=1)):.1e}")
+    print("\n| 6-D ur5 box, harmonic | reached | final error | penetrated | min clearance | "
+          "stalled | wall [s] |")
+    print("|---|---|---|---|---|---|---|")
+    for mode in ("vpf", "spf"):
+        scm = dataclasses.replace(sc, steering=dataclasses.replace(sc.steering, mode=mode))
+        t = time.perf_counter()
+        res = simulate(scm, robot=robot, controller=build_controller(scm, robot))
+        m = res.metrics
+        print(f"| {mode} | {m.reached} | {m.final_error:.3g} | {m.penetrated} | "
+              f"{m.min_clearance[0]:.3g} | {m.stalled} | {time.perf_counter() - t:.0f} |")
+
+
+def _nd_exact(dims: list[int]) -> None:
+    """Exact-answer check of the N-D table pipeline (issue #4): a ball built as an ellipsoid
+    with equal semi-axes (R = 0.4, band 0.3, inner 0.12; ``build_nd_field`` directly, not the
+    radial shortcut), against the closed form ``V1n = C (r^(2-N) - Rd^(2-N)) / (R^(2-N) -
+    Rd^(2-N))``, ``Q_n = e_r``, by bins of q_n/delta from 0 to 1 (60 random points each): the
+    table's V1n error / C and Q_n angle, and the same for a direct evaluation of the BEM
+    solution (``sol_v1n.evaluate``) that the box/ellipsoid accuracy rows above compare with."""
+    from vpf_sym.control import _spatial_nd
+    from vpf_sym.control.fields import C_V1N
+    from vpf_sym.control.obstacles import Ellipsoid
+
+    R, delta, bins = 0.4, 0.3, np.array([0, 0.01, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7,
+                                         0.8, 0.9, 1.0])
+    for n in dims:
+        t = time.perf_counter()
+        f = _spatial_nd.build_nd_field(Ellipsoid((0.0,) * n, (R,) * n), delta, 0.12, 0.0)
+        build = time.perf_counter() - t
+        rng = np.random.default_rng(41)
+        qs = np.concatenate([rng.uniform(a, b, 60)
+                             for a, b in zip(bins[:-1], bins[1:], strict=True)])
+        d = rng.normal(size=(len(qs), n))
+        d /= np.linalg.norm(d, axis=1)[:, None]
+        r = R + qs * delta
+        x = r[:, None] * d
+        rd = R + delta
+        exact = C_V1N * (r ** (2 - n) - rd ** (2 - n)) / (R ** (2 - n) - rd ** (2 - n))
+        ev = np.abs(f.V1n(x) - exact) / C_V1N
+        aq = np.degrees(np.arccos(np.clip(np.sum(f.Qn(x) * d, axis=1), -1, 1)))
+        inside = (qs > 1e-6) & (qs < 1 - 1e-6)
+        eb, ab = np.full(len(qs), np.nan), np.full(len(qs), np.nan)
+        vb, gb = f.sol_v1n.evaluate(x[inside], gradient=True)
+        assert gb is not None
+        eb[inside] = np.abs(vb - exact[inside]) / C_V1N
+        ab[inside] = np.degrees(np.arccos(np.clip(
+            np.sum(-gb / np.linalg.norm(gb, axis=1)[:, None] * d[inside], axis=1), -1, 1)))
+        print(f"\n{n}-D ball as an ellipsoid (sparse level {f.diagnostics['sparse_level']}, "
+              f"{f.diagnostics['bem_points']} BEM points, build {build:.0f} s)\n")
+        print("| q_n/delta | table V1n err / C mean, max | table Q_n [deg] mean, max | "
+              "direct BEM V1n err / C mean, max | direct BEM Q_n [deg] mean, max |")
+        print("|---|---|---|---|---|")
+        for a, b in zip(bins[:-1], bins[1:], strict=True):
+            k = (qs >= a) & (qs < b)
+            print(f"| {a:g}-{b:g} | {ev[k].mean():.1e}, {ev[k].max():.1e} | "
+                  f"{aq[k].mean():.2f}, {aq[k].max():.2f} | {np.nanmean(eb[k]):.1e}, "
+                  f"{np.nanmax(eb[k]):.1e} | {np.nanmean(ab[k]):.1f}, {np.nanmax(ab[k]):.1f} |")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="few repetitions (smoke run)")
     ap.add_argument("--nd", type=int, nargs="*", default=None, metavar="N",
                     help="only the harmonic N-D field table for these N (5, 6; minutes each)")
+    ap.add_argument("--exact", type=int, nargs="*", default=None, metavar="N",
+                    help="only the exact-answer ball check of the N-D tables (5, 6)")
+    ap.add_argument("--nd6-loop", action="store_true",
+                    help="only the harmonic 6-D box in the ur5 controller and closed loop")
+    ap.add_argument("--field-in", default=None, help="--nd6-loop: a pickled field to reuse")
+    ap.add_argument("--field-out", default=None, help="--nd6-loop: pickle the field here")
     args = ap.parse_args(argv)
+    if args.nd6_loop:
+        _nd6_loop(args.field_in, args.field_out)
+        return 0
+    if args.exact is not None:
+        _nd_exact(args.exact or [5])
+        return 0
     if args.nd is not None:
         _nd_table(args.nd or [5])
         return 0

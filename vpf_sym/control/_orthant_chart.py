@@ -9,6 +9,7 @@ spatial axis has two pieces of uniform nodes; stencils stay inside a piece.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -125,6 +126,28 @@ def _stencils(ch: OrthantChart, ax: np.ndarray, u: np.ndarray):
     return (off + j0)[:, None] + np.arange(4)[None], w, dw / h[:, None]
 
 
+def level_start(us: np.ndarray, nq: int) -> np.ndarray:
+    """First level (m,) of the 4-level cubic stencil at ``us = s (nq - 1)`` (m,).
+
+    Centred stencils (levels ``k-1 .. k+2`` on ``[k, k+1]``) except on the second interval,
+    ``k = 1``, which takes levels ``1 .. 4`` (one-sided) so that the level on Gamma (``k = 0``)
+    does not enter it: next to a rounded k-axis corner (k >= 3) of a box the tabulated field
+    drops from ``C`` to ~0.3 C within the first level (corner radius ``rho`` << the grading
+    length; the coarse P0 solution steepens it), and the centred cubic through that drop goes
+    flat on ``[s_1, s_2]`` (5-D box, issue #4: ``dV/dq`` 10x too small, ``Q_n`` 41 deg off;
+    one-sided: slope within 20% of the BEM's along 200 normals).
+    The first interval keeps levels ``0 .. 3``; the interpolant stays continuous.
+    """
+    k = np.floor(us).astype(int)
+    return np.clip(np.where(k == 1, 1, k - 1), 0, nq - 4)
+
+
+def level_start1(us: float, nq: int) -> int:
+    """Scalar :func:`level_start`."""
+    k = math.floor(us)
+    return min(max(1 if k == 1 else k - 1, 0), nq - 4)
+
+
 def _interp(F: np.ndarray, ch: OrthantChart, face, u, cols, s, deriv: bool = True):
     """Value (m,), chart derivatives (m, N-1) and ``d/ds`` (m,) of the table ``F``
     (N, n^(N-1) flattened, nq)."""
@@ -132,7 +155,7 @@ def _interp(F: np.ndarray, ch: OrthantChart, face, u, cols, s, deriv: bool = Tru
     nmax = int(ch.sizes.max())
     nq = F.shape[-1]
     us = s * (nq - 1)
-    iq0 = np.clip(np.floor(us).astype(int) - 1, 0, nq - 4)
+    iq0 = level_start(us, nq)
     wq, dwq = _weights(us - iq0 - 1)
     idx = (face * nmax**d1 * nq + iq0).reshape([m] + [1] * d1)
     W, DW = [], []

@@ -29,10 +29,31 @@ N = 6, each a near-singular representation sum of ~20 ms there), so the tables a
 from a sparse grid (``SPARSE[N]``, combination technique of :mod:`._sparse_table`) on the
 same nodes: N = 5 level 4 (481 of 2401 nodes per face and level), N = 6 level 3 (311 of
 16,807). The end levels stay exact, so ``Q_n = e_n`` on Gamma and Gamma_delta as at N = 4.
-Meshes (``MESH_CELLS``): ellipsoids 2 cells per facet axis (160 / 384 patches per surface);
-boxes 3 cells per facet axis with the edges on cell boundaries (810 patches at N = 5; 2916 at
-N = 6 exceeds ``MAX_PATCHES``, so 6-D boxes keep the distance fallback: a coarser mesh whose
-patches straddle the edges gave BEM values near Gamma too poor for a decreasing table).
+The combination technique can overshoot where the field depends on all axes at once (6-D
+box corners: -0.04 C where the BEM gives +0.015 C); columns that break the maximum principle
+(a non-negative step along ``q``, a value outside the end values) or Hopf's lemma (a
+non-negative level-stencil slope at an end level) get the BEM values themselves
+(:func:`._nd_table._repair`; ur5 6-D box: 216 of 100,842 V1n columns by the first two
+rules). A table that passed the checks before is unchanged. ``build_nd_field`` then checks
+the final table: every step along ``q`` and both end slopes negative (``Q_n = e_n`` on Gamma
+and Gamma_delta; the end-slope check is new in session 4 and passes the N = 4, 5 builds of
+the test suite).
+Meshes (:mod:`._nd_mesh`): ellipsoids 2 cells per facet axis (160 / 384 patches per surface);
+boxes N = 5: mirror solve (:mod:`vpf_sym.bem._mirror`, ``MIRROR_H[5] = 0.5``: 513 orthant
+patches per surface for the benchmark box, patches across the edges). Until session 4 they had
+3 cells per facet axis with the edges on cell boundaries (810 patches): that P0 solution
+carried 0.8x the rigorous capacity lower bound (flux 1.35 C < 1.66 C, :mod:`._capacity`), so
+its V1n was ~25 % weak across the band; the mirror solve gives 1.96-2.00 (P1 mirror: 2.06).
+Every box build now checks the table's flux against those bounds (:func:`_check_capacity`).
+6-D boxes (not built by default, ``_nd_mesh.MIRROR_DEFAULT[6]``): mirror solve of
+:mod:`vpf_sym.bem._mirror` (192 orthant patches per surface for the ur5 box, patches across
+the edges), uniform V1n levels from 0.2 delta (``NQ_MIRROR``). ur5 box (sides 0.4, band
+0.3), session 4, load 7-9: graded levels + repair: 687 s, decrease check passed, but
+``Q_n = -e_n`` on Gamma at 1458 face-centre columns (BEM V > C within 0.06 delta of Gamma);
+table vs direct BEM at 0.15 <= q_n/delta <= 0.85: V1n mean 5.4e-3 C, max 2.1e-2 C, Q_n mean
+4.2 deg, max 21 deg (e_n: mean 15 deg). Uniform levels: 1351 s, failed the end-slope check
+(+0.027; raw BEM columns checked at 15 nodes all have negative end slopes, -0.011 at the
+corners: the combination's error near Gamma_delta), hence the end-slope repair rule.
 Accuracy against a direct evaluation of the same BEM solution at band points with
 0.15 <= q_n/delta <= 0.85 (``benchmarks/bench_control.py --nd 5 6``):
 5-D ellipsoid ``V1n`` mean 5.9e-4 C, max 2.6e-3 C, ``Q_n`` mean 0.4 deg, max 2.9 deg (the
@@ -56,41 +77,40 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from vpf_sym import bem
-from vpf_sym.bem._levelmaps import (
-    ParallelEllipsoidLevel,
-    ParallelEllipsoidMap,
-    RoundedBoxLevel,
-    RoundedBoxMap,
-    rounded_box_counts,
-)
-from vpf_sym.bem.shapes import _patches_boundary
+from vpf_sym.bem._mirror import MirrorSolution
+from vpf_sym.control._capacity import box_capacity_bounds, box_level_flux
 from vpf_sym.control._ellipsoid import ellipsoid_nearest1
 from vpf_sym.control._grid import _weights1
-from vpf_sym.control._orthant_chart import OrthantChart, _interp
-from vpf_sym.control._sparse_table import combine, sparse_mask
+from vpf_sym.control._nd_mesh import (  # noqa: F401 (re-exported for bands.py and tests)
+    MAX_PATCHES,
+    MIRROR_MAX_PATCHES,
+    box_surface,
+    ellipsoid_surface,
+    mirrored,
+    patch_count,
+    solve_band,
+    within_budget,
+)
+from vpf_sym.control._nd_table import _repair, _table  # noqa: F401 (tests use S._table)
+from vpf_sym.control._orthant_chart import OrthantChart, _interp, level_start1
 from vpf_sym.control._spatial import GRADING, _qlevels, _qmap, _qmap1
 from vpf_sym.control.fields import C_V1N, BandField, FieldSample, NdLac, _NdLacMixin
 from vpf_sym.control.obstacles import Box, Ellipsoid, Region
 from vpf_sym.exceptions import BemError
 
 MAX_DIM = 6  # largest N validated (tests); beyond, bands.py keeps the distance fallback
-MAX_PATCHES = 1500  # BEM patches per surface beyond which bands.py keeps the fallback (dense
-# LU of 2 x 1500 unknowns and the table's representation sums: several minutes per obstacle)
-MESH_H = 1.0  # BEM, N = 4: flat cell size / delta (boxes)
-MESH_ARC = 1  # BEM, N = 4: cells per rounded-edge arc (boxes)
-MESH_H_HIGH = 2.0  # BEM, boxes N >= 5: flat cell size / delta (one flat cell per axis up to
-# sides of 2 delta; longer boxes get more cells, and beyond MAX_PATCHES the fallback)
-MESH_CELLS = {4: 3, 5: 2, 6: 2}  # BEM: cells per cube-facet axis (ellipsoids; boxes N >= 5)
-BOX_ALIGNED = {5: True, 6: True}  # boxes N >= 5: 3 cells per facet axis, edges on cell
-# boundaries (True: 810 patches per surface at N = 5, 2916 at N = 6, which exceeds
-# MAX_PATCHES, so 6-D boxes keep the fallback), or MESH_CELLS[N] cells with patches across
-# the edges (False: 384 at N = 6, but the BEM values near Gamma are then too poor: a 6-D box
-# table failed the decrease check, step +0.21)
 SPARSE = {4: None, 5: 4, 6: 3}  # table fill: None = every node, L = sparse grid of total
 # level L (_sparse_table); N = 5: 481 of 2401 nodes per face and level, N = 6: 311 of 16807
 TABLE_FLAT = 3  # table: cells on the flat half-axis (boxes) / per ray piece (ellipsoids)
 TABLE_ARC = 3  # table: cells on the arc piece (boxes); >= 3 for a cubic stencil
-NQ = 7  # table levels across [0, delta] (V1n)
+NQ = 7  # table levels across [0, delta] (V1n), graded toward Gamma (_qlevels)
+NQ_MIRROR = 6  # 6-D boxes: uniform V1n levels, the first interior one at 0.2 delta: the P0
+# near field of Gamma's patches (diameter ~0.8 delta, adaptive depth 2 at N = 6: pieces of
+# diam / 4 ~ 0.2 delta) is unreliable closer (ur5 box, face centre: V = 1.12 C at 0.02 delta,
+# 1.00 C at 0.06 delta, ~0.1 C too high at the graded 0.088 delta, which gave a positive end
+# slope, Q_n = -e_n on Gamma); the end level keeps the exact Dirichlet value
+CAP_SAMPLES = 2000  # build check (boxes): area-uniform mid-level points for the flux of V1n
+CAP_SLACK = 3e-2  # its relative allowance for the table's gradient error (~1e-2, tests)
 NQ2 = 5  # table levels across [delta_d, delta] (V2n)
 
 
@@ -112,8 +132,8 @@ class NdSpatialBandField(_NdLacMixin, BandField):
     F2: np.ndarray
     kappa1: float
     kappa2: float
-    sol_v1n: bem.Solution
-    sol_v2n: bem.Solution
+    sol_v1n: bem.Solution | MirrorSolution
+    sol_v2n: bem.Solution | MirrorSolution
     lac: NdLac | None = None
     diagnostics: dict = field(default_factory=dict)
     key: tuple = ()
@@ -221,7 +241,7 @@ class NdSpatialBandField(_NdLacMixin, BandField):
         s, ds_dq = _qmap1(q, 0.0, self.delta, self.kappa1)
         nq = F1.shape[-1]
         us = s * (nq - 1)
-        iq = min(max(math.floor(us) - 1, 0), nq - 4)
+        iq = level_start1(us, nq)
         wq, dwq = _weights1(us - iq - 1)
         W2.append(np.array([wq, [v * (nq - 1) for v in dwq]]))
         R = _contract(F1[tuple(sl) + (slice(iq, iq + 4),)], W2).ravel()
@@ -240,7 +260,7 @@ class NdSpatialBandField(_NdLacMixin, BandField):
             s2 = _qmap1(q, self.delta_d, self.delta, self.kappa2)[0]
             nq2 = F2.shape[-1]
             us2 = s2 * (nq2 - 1)
-            iq2 = min(max(math.floor(us2) - 1, 0), nq2 - 4)
+            iq2 = level_start1(us2, nq2)
             ws = [m[0] for m in W2[:-1]] + [np.array(_weights1(us2 - iq2 - 1)[0])]
             blk2 = F2[tuple(sl) + (slice(iq2, iq2 + 4),)]
             v2 = float(_contract(blk2, [w[None] for w in ws]).ravel()[0])
@@ -276,33 +296,6 @@ def _contract(blk: np.ndarray, W: list) -> np.ndarray:
     return R
 
 
-def patch_count(region: Region, delta: float, rho: float) -> int:
-    """BEM patches of the outer level surface (the largest) that :func:`build_nd_field` uses."""
-    n = region.dim
-    if isinstance(region, Box) and (n == 4 or BOX_ALIGNED.get(n, True)):
-        counts, _ = rounded_box_counts(np.asarray(region.lower, float),
-                                       np.asarray(region.upper, float), rho + delta,
-                                       (MESH_H if n == 4 else MESH_H_HIGH) * delta, MESH_ARC)
-        return int(sum(2 * np.prod(np.delete(counts, k)) for k in range(n)))
-    return 2 * n * MESH_CELLS.get(n, 2) ** (n - 1)
-
-
-def _box_surface(lo: np.ndarray, hi: np.ndarray, r: float, n: int, h: float):
-    """N >= 5: the box inflated by ``r``. ``BOX_ALIGNED[N]``: as at N = 4, edges on cell
-    boundaries, flat cells of size <= ``h`` and one cell per arc (>= 3 cells per axis: 810
-    patches per surface at N = 5, 2916 at N = 6). Else ``MESH_CELLS[N]`` uniform cells per
-    facet axis with the flat fraction ``b_j`` chosen so that the map's speed is the same on
-    the flat part and on the arc (a patch may straddle the edge)."""
-    if BOX_ALIGNED.get(n, True):
-        counts, b = rounded_box_counts(lo, hi, r, h, MESH_ARC)
-        return _patches_boundary(n, counts, RoundedBoxMap(lo, hi, r, b),
-                                 RoundedBoxLevel(lo, hi, r))
-    half = 0.5 * (hi - lo)
-    b = half / (half + r * np.pi / 4)
-    return _patches_boundary(n, np.full(n, MESH_CELLS[n]), RoundedBoxMap(lo, hi, r, b),
-                             RoundedBoxLevel(lo, hi, r))
-
-
 def _chart_and_maps(region: Region, delta: float, rho: float):
     """Orthant chart, level-surface factory ``surf(q) -> Boundary`` and curvature radius."""
     n = region.dim
@@ -316,11 +309,7 @@ def _chart_and_maps(region: Region, delta: float, rho: float):
                           np.tile([TABLE_FLAT, TABLE_ARC], (n, 1)))
 
         def surf(q: float):
-            if n > 4:
-                return _box_surface(lo, hi, rho + q, n, MESH_H_HIGH * delta)
-            counts, b = rounded_box_counts(lo, hi, rho + q, MESH_H * delta, MESH_ARC)
-            return _patches_boundary(n, counts, RoundedBoxMap(lo, hi, rho + q, b),
-                                     RoundedBoxLevel(lo, hi, rho + q))
+            return box_surface(lo, hi, rho + q, delta, rho)
         return ch, surf, rho
     if isinstance(region, Ellipsoid):
         c, ax = np.asarray(region.center, float), np.asarray(region.semi_axes, float)
@@ -329,60 +318,9 @@ def _chart_and_maps(region: Region, delta: float, rho: float):
                           breaks, np.tile([TABLE_FLAT, TABLE_FLAT], (n, 1)))
 
         def surf(q: float):
-            return _patches_boundary(n, np.full(n, MESH_CELLS[n]), ParallelEllipsoidMap(c, ax, q),
-                                     ParallelEllipsoidLevel(c, ax, q))
+            return ellipsoid_surface(c, ax, q)
         return ch, surf, float(np.min(ax) ** 2 / np.max(ax))
     raise TypeError(f"no N-D BEM chart for {type(region).__name__}")  # pragma: no cover
-
-
-def _table(sol, ch: OrthantChart, levels: np.ndarray, v_first: float,
-           sparse: int | None = None, stats: dict | None = None) -> np.ndarray:
-    """``F`` (N, nmax^(N-1), nq): the BEM solution at the chart nodes (zero padded); the end
-    levels get the Dirichlet values exactly. ``sparse = L``: evaluate only the sparse grid of
-    total level ``L`` and fill the rest by the combination technique
-    (:mod:`~vpf_sym.control._sparse_table`); ``None``: every node. ``stats["bem_points"]``
-    is increased by the number of representation-formula evaluations."""
-    n = ch.dim
-    nmax = int(ch.sizes.max())
-    nq = len(levels)
-    out = np.zeros((n, nmax ** (n - 1), nq))
-    out[..., 0], out[..., -1] = v_first, 0.0
-    pts, where = [], []
-    for i in range(n):
-        cols = [j for j in range(n) if j != i]
-        grids = np.meshgrid(*[ch.nodes(j) for j in cols], indexing="ij")
-        u = np.stack([g.ravel() for g in grids], axis=1)
-        full = np.ravel_multi_index(
-            tuple(np.stack(np.meshgrid(*[np.arange(ch.sizes[j]) for j in cols],
-                                       indexing="ij"), axis=0).reshape(n - 1, -1)),
-            (nmax,) * (n - 1))
-        if sparse is not None:
-            keep = sparse_mask([int(ch.sizes[j]) for j in cols],
-                               [int(ch.cells[j][0]) for j in cols], sparse).ravel()
-            u, full = u[keep], full[keep]
-        for kq in range(1, nq - 1):
-            pts.append(ch.points(i, u, float(levels[kq])))
-            where.append((i, full, kq))
-    x = np.concatenate(pts)
-    scale = float(np.max(np.abs(x - ch.c))) + 1e-300
-    keys = np.round((x - ch.c) / scale * 1e9).astype(np.int64)
-    _, first, inv = np.unique(keys, axis=0, return_index=True, return_inverse=True)
-    vals = sol.represent(x[first], gradient=False)[0][inv.ravel()]  # nodes inside the band
-    if stats is not None:
-        stats["bem_points"] = stats.get("bem_points", 0) + len(first)
-    pos = 0
-    for i, full, kq in where:
-        out[i, full, kq] = vals[pos: pos + len(full)]
-        pos += len(full)
-    if sparse is not None:
-        for i in range(n):
-            cols = [j for j in range(n) if j != i]
-            blk = out[i].reshape((nmax,) * (n - 1) + (nq,))
-            sub = blk[tuple(slice(0, int(ch.sizes[j])) for j in cols)]
-            blk[tuple(slice(0, int(ch.sizes[j])) for j in cols)] = combine(
-                sub, [ch.nodes(j) for j in cols], [int(ch.cells[j][0]) for j in cols], sparse)
-        out[..., 0], out[..., -1] = v_first, 0.0
-    return out
 
 
 def build_nd_field(region: Region, delta: float, delta_d: float, rho: float,
@@ -395,34 +333,73 @@ def build_nd_field(region: Region, delta: float, delta_d: float, rho: float,
         rho: inflation of the obstacle that defines Gamma (> 0 for boxes).
 
     Raises:
-        BemError: the tabulated ``V1n`` does not decrease off Gamma at some node.
+        BemError: the tabulated ``V1n`` does not decrease off Gamma at some node, or (boxes)
+            its flux leaves the rigorous capacity bounds (:func:`_check_capacity`).
     """
     t0 = time.perf_counter()
     ch, surf, kappa = _chart_and_maps(region, delta, rho)
     kappa += GRADING * delta
     g0, gdd, gd = surf(0.0), surf(delta_d), surf(delta)
-    sol1 = bem.solve(bem.Domain(outer=gd, holes=[g0]), dirichlet={"outer": 0.0, "holes": C_V1N})
-    sol2 = bem.solve(bem.Domain(outer=gd, holes=[gdd]), dirichlet={"outer": 0.0, "holes": 1.0})
+    sol1 = solve_band(region, g0, gd, C_V1N)
+    sol2 = solve_band(region, gdd, gd, 1.0)
     t1 = time.perf_counter()
+    nq = NQ
+    if mirrored(region) and region.dim == 6:  # uniform levels, the first at delta / (NQ_MIRROR - 1)
+        kappa, nq = math.inf, NQ_MIRROR
     kappa2 = kappa + delta_d
     sparse, stats = SPARSE.get(region.dim), {"bem_points": 0}
-    F1 = _table(sol1, ch, _qlevels(NQ, 0.0, delta, kappa), C_V1N, sparse, stats)
+    F1 = _table(sol1, ch, _qlevels(nq, 0.0, delta, kappa), C_V1N, sparse, stats)
     F2 = _table(sol2, ch, _qlevels(NQ2, delta_d, delta, kappa2), 1.0, sparse, stats)
     steps = np.diff(F1, axis=-1)
     live = np.any(F1[..., 1:-1] != 0, axis=-1)  # padded entries are all zero
     worst = float(np.max(steps[live])) if np.any(live) else -1.0
-    if not worst < 0:
+    # dV1n/ds of the level stencils at Gamma and Gamma_delta: Q_n = e_n there needs < 0
+    ends = np.maximum(F1[..., :4] @ np.array(_weights1(-1.0)[1]),
+                      F1[..., -4:] @ np.array(_weights1(2.0)[1]))
+    worst_end = float(np.max(ends[live])) if np.any(live) else -1.0
+    if not (worst < 0 and worst_end < 0):
+        what = f"step {worst:.3g}" if not worst < 0 else f"end slope {worst_end:.3g}"
         raise BemError(
             f"obstacle '{region.name}': the N-D BEM field V1n does not decrease across the "
-            f"band at every table node (step {worst:.3g}): widen the band, or set [steering] "
+            f"band at every table node ({what}): widen the band, or set [steering] "
             "fields = \"distance\"")
     diag = {
         "fields": f"harmonic (BEM, {region.dim}-D)",
         "unknowns": (sol1.diagnostics.unknowns, sol2.diagnostics.unknowns),
         "table": tuple(F1.shape), "table_values": int(F1.size + F2.size), "bem_solves": 2,
         "sparse_level": sparse, "bem_points": stats["bem_points"],
-        "worst_step": worst, "solve_seconds": t1 - t0,
+        "repaired_columns": stats.get("repaired", 0),
+        "worst_step": worst, "worst_end_slope": worst_end, "solve_seconds": t1 - t0,
         "table_seconds": time.perf_counter() - t1,
     }
-    return NdSpatialBandField(region, delta, delta_d, rho, ch, F1, F2, kappa, kappa2, sol1,
-                              sol2, diagnostics=diag, key=key)
+    field = NdSpatialBandField(region, delta, delta_d, rho, ch, F1, F2, kappa, kappa2, sol1,
+                               sol2, diagnostics=diag, key=key)
+    if isinstance(region, Box):
+        diag["capacity"] = _check_capacity(field)
+    return field
+
+
+def _check_capacity(field: NdSpatialBandField) -> tuple[float, float, float]:
+    """Gauss: the flux of the table's ``grad V1n`` through the mid level must be ``C cap``,
+    inside the rigorous capacity bounds of the box band (:mod:`._capacity`). A weak or unstable
+    BEM solution fails it (the aligned 5-D P0 mesh carried 0.8x the lower bound).
+
+    Returns:
+        ``(flux / C, lower bound, upper bound)``.
+    Raises:
+        BemError: the flux is outside the bounds by more than ``CAP_SLACK`` and 4 standard
+            errors of its Monte Carlo estimate.
+    """
+    reg = field.region
+    assert isinstance(reg, Box)
+    lo_b, up_b = box_capacity_bounds(reg.lower, reg.upper, field.rho, field.delta)
+    flux, se = box_level_flux(field.grad_V1n, reg.lower, reg.upper, field.rho,
+                              0.5 * field.delta, CAP_SAMPLES, np.random.default_rng(0))
+    flux, se = flux / C_V1N, se / C_V1N
+    slack = 4.0 * se + CAP_SLACK * flux
+    if not lo_b - slack < flux < up_b + slack:
+        raise BemError(
+            f"obstacle '{reg.name}': the N-D BEM field V1n carries the flux {flux:.4g} C, outside "
+            f"the rigorous capacity bounds [{lo_b:.4g}, {up_b:.4g}] C (a BEM discretisation "
+            "failure): set [steering] fields = \"distance\"")
+    return flux, lo_b, up_b

@@ -71,6 +71,12 @@ def _axis_terms(box: bool, w: list, y: list, wi, S: list, S_i, L: float, j: int)
     return u, ca.if_else(pos, L * wi / den, 1.0), ca.if_else(pos, -L * w[j] / den, 0.0)
 
 
+def _level_start(us, nq: int):
+    """SX :func:`~vpf_sym.control._orthant_chart.level_start` (one-sided second interval)."""
+    k = ca.floor(us)
+    return ca.fmin(ca.fmax(ca.if_else(k == 1, 1.0, k - 1), 0.0), nq - 4.0)
+
+
 def _slot_stencil(br: list, cells: list, up, t: int, u):
     """Stencil of slot ``t`` (axis ``t``, or ``t + 1`` when ``up``): first node index in the
     padded table axis, weights and d/du weights (SX), as ``_sample1``'s per-axis block."""
@@ -200,7 +206,7 @@ def nd_spatial_sample(fld, x, tag: str) -> SimpleNamespace:
     t1 = _NdTable(fld.F1, nmax, f"{tag}_v1n")
     nq = t1.nq
     us = s * (nq - 1)
-    iq = ca.fmin(ca.fmax(ca.floor(us) - 1, 0.0), nq - 4.0)
+    iq = _level_start(us, nq)
     wq, dwq = _weights1(us - iq - 1)
     rows = t1.level_rows(i, starts, iq, [wq, [v * (nq - 1) for v in dwq]])
     v1, der, dsv = _contract(rows, W, dW)
@@ -222,7 +228,7 @@ def nd_spatial_sample(fld, x, tag: str) -> SimpleNamespace:
     s2 = _qmap1(q, dd, delta, float(fld.kappa2))[0]
     nq2 = t2.nq
     us2 = s2 * (nq2 - 1)
-    iq2 = ca.fmin(ca.fmax(ca.floor(us2) - 1, 0.0), nq2 - 4.0)
+    iq2 = _level_start(us2, nq2)
     rows2 = t2.level_rows(i, starts, iq2, [_weights1(us2 - iq2 - 1)[0]])
     ramp = clip(_contract(rows2, W, None)[0], 0.0, 1.0)
     v2 = ca.if_else(q <= dd, 1.0, ca.if_else(q >= delta, 0.0, ramp))

@@ -21,9 +21,11 @@ not depend on the choice. N = 4, 5 boxes and N = 4, 5, 6 ellipsoids get the BEM 
 :mod:`~vpf_sym.control._spatial_nd` (tabulated on a folded orthant chart; the N = 5, 6 tables
 are filled from a sparse grid of BEM evaluations, :mod:`~vpf_sym.control._sparse_table`).
 Build times on the loaded 2-core test machine: N = 4 ~1-2 min, N = 5 ellipsoid ~0.5-2 min,
-N = 5 box ~8 min, N = 6 ellipsoid ~3 min. A box that needs more than
-``_spatial_nd.MAX_PATCHES`` BEM patches per surface (every 6-D box: 2916; a 4-D band narrow
-for the box) and N > 6 (``_spatial_nd.MAX_DIM``) boxes and ellipsoids have no harmonic
+N = 5 box ~1-2 min (mirror-symmetric BEM, :mod:`~vpf_sym.control._nd_mesh`), N = 6 ellipsoid
+~3 min. 6-D boxes: the mirror-symmetric build exists but has not passed its end-slope check
+(``_nd_mesh.MIRROR_DEFAULT[6] = False``), so they fall back. A box whose mesh exceeds the
+budget (``_nd_mesh.within_budget``: a band narrow for the box) and N > 6
+(``_spatial_nd.MAX_DIM``) boxes and ellipsoids have no harmonic
 field: with ``"harmonic"`` they fall back to the distance-based field with a
 :class:`FieldFallbackWarning` (an error would make every such scenario fail by default; the
 fallback keeps what the steering law and its stopping argument need, ``Q_n = e_n`` on Gamma
@@ -44,7 +46,7 @@ from vpf_sym.control._spatial import build_spatial_field
 from vpf_sym.control._spatial_nd import MAX_DIM as ND_MAX_DIM
 from vpf_sym.control._spatial_nd import MAX_PATCHES as ND_MAX_PATCHES
 from vpf_sym.control._spatial_nd import build_nd_field
-from vpf_sym.control._spatial_nd import patch_count as nd_patch_count
+from vpf_sym.control._spatial_nd import within_budget as nd_within_budget
 from vpf_sym.control.fields import BandField, OffsetBandField, RadialBandField
 from vpf_sym.control.obstacles import Ball, Box, Ellipsoid, Polygon, Region, region_from_obstacle
 from vpf_sym.exceptions import GeometryError, InputError
@@ -60,15 +62,16 @@ FILLET = 2.0  # reentrant-corner fillet radius / delta (> 1: chart covers the ba
 
 FIELD_KINDS = ("harmonic", "distance")  # values of the scenario key [steering] fields
 
-NO_HARMONIC_ND = (f"harmonic fields of N > {ND_MAX_DIM} boxes/ellipsoids (or of boxes "
-                  f"needing > {ND_MAX_PATCHES} BEM patches per surface: every 6-D box, or a "
-                  "4-D band narrow for the box) are not built: distance-based")
+NO_HARMONIC_ND = (f"harmonic fields of N > {ND_MAX_DIM} boxes/ellipsoids, of 6-D boxes, or "
+                  f"of boxes needing > {ND_MAX_PATCHES} BEM patches per surface (a band "
+                  "narrow for the box) are not built: distance-based")
 
 FIELD_CACHE: dict[tuple, BandField] = {}
 
 
 class FieldFallbackWarning(UserWarning):
-    """Harmonic fields were asked for where none are built (N > 6, or 6-D boxes)."""
+    """Harmonic fields were asked for where none are built (N > 6, 6-D boxes, or meshes over
+    budget)."""
 
 
 def clear_cache() -> None:
@@ -188,7 +191,7 @@ def _build(region: Region, delta: float, dd: float, key: tuple, fields: str) -> 
     if fields == "harmonic" and region.dim == 3:
         return build_spatial_field(region, delta, dd, rho, key=key)
     if (fields == "harmonic" and 4 <= region.dim <= ND_MAX_DIM
-            and nd_patch_count(region, delta, rho) <= ND_MAX_PATCHES):
+            and nd_within_budget(region, delta, rho)):
         return build_nd_field(region, delta, dd, rho, key=key)
     note = ""
     if fields == "harmonic":

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from vpf_sym.control import _band_chart, _spatial
-from vpf_sym.control.fields import NdLac
+from vpf_sym.control._capacity import box_capacity_bounds, box_level_flux
+from vpf_sym.control.fields import C_V1N, NdLac, OffsetBandField
 from vpf_sym.control.obstacles import Box, Ellipsoid
 
 DELTA, DELTA_D = 0.1, 0.04
@@ -189,3 +190,36 @@ def test_box_chart_round_trip():
             dx[j] = h
             fd = (ch.coords(x + dx, None)[1] - ch.coords(x - dx, None)[1]) / (2 * h)
             np.testing.assert_allclose(gu[inner, :, j], fd[inner], atol=1e-5)
+
+
+# Capacity (Gauss): the flux of grad V1n through any level is C cap, and cap lies between the
+# rigorous Thomson / Dirichlet bounds (vpf_sym.control._capacity; bracket 7.70-8.68 here). The
+# flux of an approximate field deviates by its gradient error, which the coarse test table keeps
+# within ~2 % (V_FINE_TOL above); Monte Carlo adds CAP_SIGMAS standard errors (~0.3 % each).
+# Measured: 8.12-8.16 at the shipped resolution, level to level within 0.5 %.
+CAP_SAMPLES, CAP_SIGMAS, CAP_FIELD_REL = 4000, 4.0, 2e-2
+
+
+def test_box_flux_is_level_independent_and_within_the_capacity_bounds(spatial):
+    """A check that needs no reference solve: it fails for a field that is not harmonic (the
+    distance field's flux grows with the level's area) or whose BEM solution is weak."""
+    f = spatial
+    if not isinstance(f.region, Box):
+        pytest.skip("the capacity bounds are for boxes")
+    lo_b, up_b = box_capacity_bounds(f.region.lower, f.region.upper, f.rho, f.delta)
+    rng = np.random.default_rng(8)
+    fluxes = []
+    for t in (0.25, 0.5, 0.75):
+        flux, se = box_level_flux(f.grad_V1n, f.region.lower, f.region.upper, f.rho,
+                                  t * f.delta, CAP_SAMPLES, rng)
+        flux /= C_V1N
+        slack = CAP_SIGMAS * se / C_V1N + CAP_FIELD_REL * flux
+        assert lo_b - slack < flux < up_b + slack, (t, flux, lo_b, up_b)
+        fluxes.append(flux)
+    assert np.ptp(fluxes) < 2 * CAP_FIELD_REL * np.mean(fluxes), fluxes
+    dist = OffsetBandField(f.region, f.delta, f.delta_d, rho=f.rho)  # V1n linear in q_n
+    d_in, _ = box_level_flux(dist.grad_V1n, f.region.lower, f.region.upper, f.rho,
+                             0.25 * f.delta, CAP_SAMPLES, rng)
+    d_out, _ = box_level_flux(dist.grad_V1n, f.region.lower, f.region.upper, f.rho,
+                              0.75 * f.delta, CAP_SAMPLES, rng)
+    assert d_out > (1 + 4 * CAP_FIELD_REL) * d_in  # its flux grows with the area: the check bites

@@ -30,6 +30,7 @@ from vpf_sym.bem._levelmaps import (
 from vpf_sym.bem.shapes import _patches_boundary
 from vpf_sym.control import _spatial_nd as S
 from vpf_sym.control import bands
+from vpf_sym.control._capacity import box_capacity_bounds, box_level_flux
 from vpf_sym.control.fields import C_V1N, OffsetBandField
 from vpf_sym.control.obstacles import Box, Ellipsoid
 from vpf_sym.scenario import Obstacle
@@ -278,16 +279,41 @@ def test_nd_harmonic_field_matches_a_finer_direct_bem_solve(built, ray_points):
 
 def test_what_is_not_built_keeps_the_distance_fallback_with_a_warning():
     """N = 7 (beyond MAX_DIM), an N = 4 box whose band is narrow for its size and a 6-D box
-    (too many BEM patches)."""
+    with a narrow band (too many mirror-solve patches)."""
     box7 = Obstacle("box", 0.3, lower=(0.0,) * 7, upper=(0.5, 0.4, 0.3, 0.6, 0.2, 0.3, 0.4),
                     name="box7")
     wide = Obstacle("box", 0.05, lower=(0.0,) * 4, upper=(1.0, 1.0, 1.0, 1.0), name="wide4")
     reg = bands.band_region(wide, 4)
     assert S.patch_count(reg, 0.05, bands.ROUNDING * 0.05) > S.MAX_PATCHES
-    box6 = Obstacle("box", 0.3, lower=(0.8, -1.2, 0.8, -1.7, -1.7, -0.2),
-                    upper=(1.2, -0.8, 1.2, -1.3, -1.3, 0.2), name="box6")  # 2916 patches
-    assert S.patch_count(bands.band_region(box6, 6), 0.3, 0.03) > S.MAX_PATCHES
+    box6 = Obstacle("box", 0.05, lower=(0.8, -1.2, 0.8, -1.7, -1.7, -0.2),
+                    upper=(1.2, -0.8, 1.2, -1.3, -1.3, 0.2), name="box6")  # 6 x 7^5 patches
+    assert S.patch_count(bands.band_region(box6, 6), 0.05, 0.005) > S.MIRROR_MAX_PATCHES[6]
     for obs, dim in ((box7, 7), (wide, 4), (box6, 6)):
         with pytest.warns(bands.FieldFallbackWarning, match=f"{obs.name}.*not built"):
             f = bands.band_field(obs, dim)
         assert isinstance(f, OffsetBandField) and f.note == bands.NO_HARMONIC_ND
+
+
+# Capacity (Gauss): the flux of grad V1n through any level is C cap, inside the rigorous
+# Thomson / Dirichlet bracket (vpf_sym.control._capacity; 4-D box4: see the test). The field's
+# flux error follows its gradient error (BEM_V-sized, ~2 %); Monte Carlo adds CAP_SIGMAS
+# standard errors (~0.3 % each). Measured on a 4-D box (band 0.3): 3.69-3.72 in [3.11, 4.02].
+CAP_SAMPLES, CAP_SIGMAS, CAP_FIELD_REL = 4000, 4.0, 2e-2
+
+
+@pytest.mark.slow
+def test_nd_box_flux_is_level_independent_and_within_the_capacity_bounds(built):
+    obs, f = built
+    if not isinstance(f.region, Box):
+        pytest.skip("the capacity bounds are for boxes")
+    lo, up = f.region.lower, f.region.upper
+    lo_b, up_b = box_capacity_bounds(lo, up, f.rho, f.delta)
+    rng = np.random.default_rng(9)
+    fluxes = []
+    for t in (0.25, 0.5, 0.75):
+        flux, se = box_level_flux(f.grad_V1n, lo, up, f.rho, t * f.delta, CAP_SAMPLES, rng)
+        flux /= C_V1N
+        slack = CAP_SIGMAS * se / C_V1N + CAP_FIELD_REL * flux
+        assert lo_b - slack < flux < up_b + slack, (obs.name, t, flux, lo_b, up_b)
+        fluxes.append(flux)
+    assert np.ptp(fluxes) < 2 * CAP_FIELD_REL * np.mean(fluxes), fluxes
