@@ -57,15 +57,16 @@ corners: the combination's error near Gamma_delta), hence the end-slope repair r
 Accuracy against a direct evaluation of the same BEM solution at band points with
 0.15 <= q_n/delta <= 0.85 (``benchmarks/bench_control.py --nd 5 6``):
 5-D ellipsoid ``V1n`` mean 5.9e-4 C, max 2.6e-3 C, ``Q_n`` mean 0.4 deg, max 2.9 deg (the
-distance field's ``e_n``: mean 2.3 deg); 5-D box (level 4) mean 1.5e-3 C, max 2.1e-2 C,
-``Q_n`` mean 1.9 deg, max 41 deg (``e_n``: mean 17 deg); 6-D ellipsoid mean 2.9e-3 C, max
+distance field's ``e_n``: mean 2.3 deg); 5-D box (mirror solve, level 4, session 4) mean
+6.4e-4 C, max 6.1e-3 C, ``Q_n`` mean 0.55 deg, max 6.2 deg (``e_n``: mean 13 deg; the aligned
+mesh with the centred level stencil had max 41 deg); 6-D ellipsoid mean 2.9e-3 C, max
 3.2e-2 C, ``Q_n`` mean 1.8 deg, max 12 deg (``e_n``: mean 2.5 deg). Closer to Gamma than
 ~0.15 delta the coarse patch BEM's own near-field evaluation is unreliable at these meshes
 (the direct evaluation there is off by tens of degrees), so neither is checked there.
 6-D closed loop (script, once): ur5 with an ellipsoid (semi-axes 0.3-0.35, band 0.3) in joint
 space on the ur5-ball PD path: VPF reaches (error 1.9e-3 at 60 s, no penetration), SPF
 stalls (error 1.52). Build times (load 3-8 on 2 cores, compiled N-D BEM): 5-D ellipsoid
-~0.5-2 min, 5-D box ~8 min, 6-D ellipsoid ~3 min.
+~0.5-2 min, 5-D box ~1-4 min (mirror solve; 26 s for MIRROR_H[5] = 0.8), 6-D ellipsoid ~3 min.
 """
 
 from __future__ import annotations

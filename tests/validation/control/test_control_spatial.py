@@ -200,12 +200,12 @@ def test_box_chart_round_trip():
 CAP_SAMPLES, CAP_SIGMAS, CAP_FIELD_REL = 4000, 4.0, 2e-2
 
 
+@pytest.mark.parametrize("spatial", ["box"], indirect=True)  # the bounds are for boxes
 def test_box_flux_is_level_independent_and_within_the_capacity_bounds(spatial):
     """A check that needs no reference solve: it fails for a field that is not harmonic (the
     distance field's flux grows with the level's area) or whose BEM solution is weak."""
     f = spatial
-    if not isinstance(f.region, Box):
-        pytest.skip("the capacity bounds are for boxes")
+    assert isinstance(f.region, Box)
     lo_b, up_b = box_capacity_bounds(f.region.lower, f.region.upper, f.rho, f.delta)
     rng = np.random.default_rng(8)
     fluxes = []

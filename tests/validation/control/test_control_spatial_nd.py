@@ -302,10 +302,10 @@ CAP_SAMPLES, CAP_SIGMAS, CAP_FIELD_REL = 4000, 4.0, 2e-2
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("built", ["box"], indirect=True)  # the bounds are for boxes
 def test_nd_box_flux_is_level_independent_and_within_the_capacity_bounds(built):
     obs, f = built
-    if not isinstance(f.region, Box):
-        pytest.skip("the capacity bounds are for boxes")
+    assert isinstance(f.region, Box)
     lo, up = f.region.lower, f.region.upper
     lo_b, up_b = box_capacity_bounds(lo, up, f.rho, f.delta)
     rng = np.random.default_rng(9)
