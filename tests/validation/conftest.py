@@ -42,3 +42,21 @@ def ray_points():
         return c + (0.5 * (lo + hi))[:, None] * d
 
     return draw
+
+
+@pytest.fixture(scope="session")
+def fd_laplacian():
+    """``fd_laplacian(fn, x, h, scale) -> (m,)``: the 2N+1-point finite-difference Laplacian of
+    ``fn`` (points (m, N) -> (m,)) at ``x`` with step ``h``, divided by ``scale`` (signed)."""
+    import numpy as np
+
+    def lap(fn, x, h: float, scale: float = 1.0):
+        dim = x.shape[1]
+        tot = -2 * dim * fn(x)
+        for k in range(dim):
+            dx = np.zeros(dim)
+            dx[k] = h
+            tot = tot + fn(x + dx) + fn(x - dx)
+        return tot / h**2 / scale
+
+    return lap

@@ -45,7 +45,7 @@ from vpf_sym.bem._p1patch import P1Boundary, p1_boundary
 from vpf_sym.bem._regions import Ball
 from vpf_sym.bem.bc import node_data
 from vpf_sym.bem.domain import Domain
-from vpf_sym.bem.solution import Diagnostics, Solution
+from vpf_sym.bem.solution import Diagnostics, Solution, _PointValues
 from vpf_sym.bem.solve import dense_solve
 from vpf_sym.exceptions import BemError, GeometryError, InputError
 
@@ -66,7 +66,7 @@ def _images(x: np.ndarray, centre: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
-class MirrorSolution:
+class MirrorSolution(_PointValues):
     """The even solution on the whole domain from its orthant part (see the module doc).
 
     Attributes:
@@ -107,15 +107,6 @@ class MirrorSolution:
         p = self.base._checked(points) if check else points
         return self.represent(p, gradient)
 
-    def potential(self, points, check: bool = True) -> np.ndarray:
-        """V at interior ``points (m, N)``, shape ``(m,)``."""
-        return self.evaluate(points, gradient=False, check=check)[0]
-
-    def gradient(self, points, check: bool = True) -> np.ndarray:
-        """grad V at interior ``points (m, N)``, shape ``(m, N)``."""
-        g = self.evaluate(points, gradient=True, check=check)[1]
-        assert g is not None
-        return g
 
 
 def _columns(b, sign: float, x: np.ndarray, self_idx: np.ndarray, excess, nim: int, r: int):

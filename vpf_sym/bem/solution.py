@@ -41,8 +41,26 @@ class Diagnostics:
     residual: float
 
 
+class _PointValues:
+    """``potential`` and ``gradient`` from a class's ``evaluate(points, gradient, check)``."""
+
+    def evaluate(self, points, gradient: bool = True,
+                 check: bool = True) -> tuple[np.ndarray, np.ndarray | None]:  # fmt: skip
+        raise NotImplementedError
+
+    def potential(self, points, check: bool = True) -> np.ndarray:
+        """V at interior ``points (m, N)``, shape ``(m,)``; see :meth:`evaluate`."""
+        return self.evaluate(points, gradient=False, check=check)[0]
+
+    def gradient(self, points, check: bool = True) -> np.ndarray:
+        """grad V at interior ``points (m, N)``, shape ``(m, N)``; see :meth:`evaluate`."""
+        g = self.evaluate(points, gradient=True, check=check)[1]
+        assert g is not None
+        return g
+
+
 @dataclass(frozen=True, eq=False)
-class Solution:
+class Solution(_PointValues):
     """Boundary values and fluxes of a harmonic function, and its representation formula [15].
 
     Attributes:
@@ -157,12 +175,3 @@ class Solution:
                 grad += g
         return val, grad
 
-    def potential(self, points, check: bool = True) -> np.ndarray:
-        """V at interior ``points (m, N)``, shape ``(m,)``; see :meth:`evaluate`."""
-        return self.evaluate(points, gradient=False, check=check)[0]
-
-    def gradient(self, points, check: bool = True) -> np.ndarray:
-        """grad V at interior ``points (m, N)``, shape ``(m, N)``; see :meth:`evaluate`."""
-        g = self.evaluate(points, gradient=True, check=check)[1]
-        assert g is not None
-        return g

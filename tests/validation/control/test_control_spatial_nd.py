@@ -227,19 +227,15 @@ def test_nd_harmonic_field_boundary_values_and_hopf(built, ray_points):
 
 
 @pytest.mark.slow
-def test_nd_harmonic_field_laplacian_is_small_and_the_distance_field_is_not(built, ray_points):
+def test_nd_harmonic_field_laplacian_is_small_and_the_distance_field_is_not(built, ray_points,
+                                                                           fd_laplacian):
     obs, f = built
     rng = np.random.default_rng(4)
     x = ray_points(f.region, rng.uniform(0.3, 0.7, 30) * f.delta, rng, rho=f.rho)
     h = LAP_H * f.delta
 
     def lap(fn):
-        tot = -2 * f.dim * fn(x)
-        for k in range(f.dim):
-            dx = np.zeros(f.dim)
-            dx[k] = h
-            tot = tot + fn(x + dx) + fn(x - dx)
-        return tot / h**2 / (C_V1N / f.delta**2)
+        return fd_laplacian(fn, x, h, C_V1N / f.delta**2)
 
     harm = np.abs(lap(f.V1n))
     assert np.max(harm) < LAP_MAX and np.mean(harm) < LAP_MEAN

@@ -91,19 +91,15 @@ def test_5d_ellipsoid_field_matches_its_bem_solution_in_the_band(built, ray_poin
 
 
 @pytest.mark.slow
-def test_5d_ellipsoid_laplacian_is_small_and_the_distance_fields_is_not(built, ray_points):
+def test_5d_ellipsoid_laplacian_is_small_and_the_distance_fields_is_not(built, ray_points,
+                                                                        fd_laplacian):
     f = built
     rng = np.random.default_rng(23)
     x = ray_points(f.region, rng.uniform(0.3, 0.7, 20) * f.delta, rng)
     h = LAP_H * f.delta
 
     def lap(fn):
-        tot = -2 * f.dim * fn(x)
-        for k in range(f.dim):
-            dx = np.zeros(f.dim)
-            dx[k] = h
-            tot = tot + fn(x + dx) + fn(x - dx)
-        return np.abs(tot / h**2 / (C_V1N / f.delta**2))
+        return np.abs(fd_laplacian(fn, x, h, C_V1N / f.delta**2))
 
     assert np.mean(lap(f.V1n)) < LAP_MEAN
     dist = OffsetBandField(f.region, f.delta, f.delta_d, rho=f.rho)

@@ -105,7 +105,8 @@ def test_box_qn_points_outward_and_tends_to_e_n_on_gamma(box5):
 
 
 @pytest.mark.slow
-def test_box_table_is_harmonic_from_015_delta_and_the_distance_field_is_not(box5, ray_points):
+def test_box_table_is_harmonic_from_015_delta_and_the_distance_field_is_not(box5, ray_points,
+                                                                            fd_laplacian):
     f = box5
     dist = OffsetBandField(f.region, f.delta, f.delta_d, rho=f.rho)
     rng = np.random.default_rng(53)
@@ -114,12 +115,7 @@ def test_box_table_is_harmonic_from_015_delta_and_the_distance_field_is_not(box5
         h = step * f.delta
 
         def lap(fn, x=x, h=h):
-            tot = -2 * f.dim * fn(x)
-            for k in range(f.dim):
-                dx = np.zeros(f.dim)
-                dx[k] = h
-                tot = tot + fn(x + dx) + fn(x - dx)
-            return np.abs(tot / h**2 / (C_V1N / f.delta**2))
+            return np.abs(fd_laplacian(fn, x, h, C_V1N / f.delta**2))
 
         harm = lap(f.V1n)
         assert np.mean(harm) < mean_tol and np.max(harm) < max_tol, (a, b, harm.mean(),
