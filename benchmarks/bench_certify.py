@@ -9,8 +9,9 @@ Run: ``python benchmarks/bench_certify.py [--quick] [--no-ur5]``.
 3. The ``ur5`` joint-space scenario ur5-ball (target <= 10 min): same columns, with a time
    limit per bound (``--ur5-time``, default 200 s; ``inf m`` stops on its gap first). Its
    ``D^-1`` terms use the residual forms of ``quadform.py`` (enclosed in affine arithmetic,
-   ``_affine.py``) and ``sup (-phi_n)`` the closed form over the velocity ball of
-   ``velocity_sup.py``.
+   ``_affine.py``, with the errors of the trigonometric arguments lifted to noise symbols),
+   ``sup (-phi_n)`` the closed form over the velocity ball of ``velocity_sup.py``, and the
+   coupling the half spread of ``D^-1`` (``normform.py``, vertex bounds of ``_vertex.py``).
 4. Tightness of that ``sup (-phi_n)`` enclosure on boxes of half-width ``h`` around the
    worst state IPOPT finds (``--tightness``): the rigorous upper bound over the box, the
    largest of 4000 sampled values in it, and the excess; it shows where branch-and-bound
@@ -142,13 +143,16 @@ def main() -> None:
         for r in rows:
             print(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]:.6g} | {r[4]:.6g} | {r[5]:.1%} | {r[6]} "
                   f"| {r[7]:.1f} | {'yes' if r[8] else 'no'} |")
-        # the coupling vanishes for a point mass: it stops on an absolute gap, not a relative one
-        gaps = [r[5] for r in rows if not r[2].startswith("sup norm")]
+        # the gaps of issue 5's bounds: sup (-phi_n)_+, inf m, the coupling (except where it
+        # vanishes, a point mass: it stops on an absolute gap there, not a relative one); the
+        # N-D BLAC/[GT] infima are certified by their sign, not by a gap
+        gaps = [r[5] for r in rows if r[2].startswith(("sup (-phi_n)", "inf m"))
+                or (r[2].startswith("sup norm") and abs(r[4]) > 1e-9)]
         check = cert.speed_check or {}
         seen = max(check.get("max_speed_seen", {"": float("nan")}).values())
         summary.append(f"| {name} | {wall:.1f} | {'PASS' if cert.passed else 'FAIL'} | "
                        f"{max(gaps):.1%} | {seen:.3g} | {os.getloadavg()[0]:.1f} |")
-    print("\n| scenario | certify wall time [s] | result | worst relative gap "
+    print("\n| scenario | certify wall time [s] | result | worst gap (phi, m, coupling) "
           "| max speed in band (sim) | load |")
     print("|---|---|---|---|---|---|")
     print("\n".join(summary))

@@ -25,6 +25,10 @@ Nonlinear operations expand about a float point ``p`` of the value's interval:
   the interval alone (no noise);
 - every other operation: the interval operation, as a form without noise terms.
 
+The operations are replayed over a ``casadi.Function`` by
+:class:`~vpf_sym.certify._affine_eval.AffineEvaluator` (which also lifts the errors of
+trigonometric arguments to noise symbols of their own).
+
 Rounding: every float coefficient is computed by at most three roundings to nearest, each
 with relative error ``<= 2^-53``; the error radius ``e`` receives ``2^-50`` times the sum of
 the magnitudes of the terms (a margin of > 2x, also covering the summation over the noise
@@ -36,7 +40,7 @@ terms) plus ``tiny`` per operation (underflow), and the sums that make ``e`` are
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -45,10 +49,7 @@ from vpf_sym.certify import interval as iv
 from vpf_sym.certify import interval_elementary as ie
 from vpf_sym.certify.interval import Interval, _down, _up
 
-if TYPE_CHECKING:
-    from vpf_sym.certify.sx_interval import SXIntervalEvaluator
-
-__all__ = ["Affine", "AffineEvaluator"]
+__all__ = ["Affine"]
 
 _RND = 2.0**-50  # relative rounding allowance of a coefficient (module docstring)
 _GROW = 1.0 + 2.0**-50  # upward scaling of a sum of a few non-negative terms
@@ -254,146 +255,3 @@ def taylor(x: Affine, f, df, ddf) -> Affine:
     # rows with a non-finite part (f'' unbounded on the interval, ...) become the interval
     # alone inside _make: never intersect the interval with such a form
     return _make(c, a, np.where(np.isnan(e), np.inf, e), box)
-
-
-class AffineEvaluator:
-    """Replays an SX ``Function`` (one or more inputs) in affine arithmetic with intervals.
-
-    Args:
-        interval_evaluator: the :class:`~vpf_sym.certify.sx_interval.SXIntervalEvaluator` of
-            the function (its SX function, and its compiled interval operations, used for the
-            operations without an affine rule).
-    """
-
-    def __init__(self, interval_evaluator: SXIntervalEvaluator):
-        from vpf_sym.certify.sx_interval import _BINARY, _UNARY
-
-        ev = interval_evaluator  # its compiled program: the interval operations to fall back on
-        self._in_nnz = ev._in_nnz
-        self._out_nnz = ev._out_nnz
-        fn = ev.function
-        prog: list[tuple] = []
-        for k, compiled in zip(range(fn.n_instructions()), ev._program, strict=True):
-            op = fn.instruction_id(k)
-            ins = list(fn.instruction_input(k))
-            outs = list(fn.instruction_output(k))
-            if op == ca.OP_INPUT:
-                prog.append(("in", outs[0], ins[0], ins[1]))
-            elif op == ca.OP_OUTPUT:
-                prog.append(("out", ins[0], outs[0], outs[1]))
-            elif op == ca.OP_CONST:
-                prog.append(("const", outs[0], float(fn.instruction_constant(k))))
-            elif op in (ca.OP_ASSIGN,):
-                prog.append(("assign", outs[0], ins[0]))
-            elif op in (ca.OP_ADD, ca.OP_SUB, ca.OP_MUL, ca.OP_DIV):
-                prog.append(("bin", outs[0], op, ins[0], ins[1]))
-            elif op in (ca.OP_NEG, ca.OP_TWICE) or op in _TAYLOR:
-                prog.append(("un", outs[0], op, ins[0]))
-            elif op in _UNARY or op in _BINARY:  # interval only, as the interval evaluator
-                prog.append(("iv", outs[0], compiled[2], compiled[3]))
-            else:  # pragma: no cover - SXIntervalEvaluator already refused it
-                raise ValueError(f"unsupported op {op}")
-        self._program = prog
-
-    def __call__(self, *inputs: Interval) -> list[Interval]:
-        """Enclosures of every output nonzero over a batch of boxes: the hull of the affine
-        form intersected with its interval; shapes as
-        :meth:`~vpf_sym.certify.sx_interval.SXIntervalEvaluator.__call__`."""
-        forms, _ = self.forms(*inputs)
-        return [Interval(f.lo, f.hi) for f in forms]
-
-    def forms(self, *inputs: Interval) -> tuple[list[Affine], np.ndarray]:
-        """The output forms, stacked per output: ``c`` (nb, m), ``a`` (nb, m, K), ``e``, ``lo``,
-        ``hi`` (nb, m); the noise symbols are the input coordinates (in input order) that have
-        a non-zero width in some box; their indices (into the inputs' concatenated nonzeros)
-        are returned too."""
-        nb = inputs[0].lo.shape[0] if inputs else 1
-        widths = [x.hi - x.lo for x in inputs]
-        # one noise symbol per input coordinate that has a non-zero width in some box
-        active = [np.flatnonzero(np.any(w > 0, axis=0)) for w in widths]
-        col: list[dict[int, int]] = []
-        K = 0
-        for act in active:
-            col.append({int(j): K + n for n, j in enumerate(act)})
-            K += act.size
-        outs = [Affine(np.zeros((nb, m)), np.zeros((nb, m, K)), np.zeros((nb, m)),
-                       np.zeros((nb, m)), np.zeros((nb, m))) for m in self._out_nnz]
-        work: dict[int, Affine | float] = {}
-
-        def form(s: int) -> Affine:
-            v = work[s]
-            return v if isinstance(v, Affine) else _const(v, nb, K)
-
-        for ins in self._program:
-            kind = ins[0]
-            if kind == "bin":
-                _, o, op, i, j = ins
-                u, v = work[i], work[j]
-                if isinstance(u, float) and isinstance(v, float):
-                    work[o] = _binary_const(op, u, v, nb, K)
-                elif isinstance(u, Affine) and isinstance(v, float) and op in (
-                        ca.OP_ADD, ca.OP_SUB, ca.OP_MUL):
-                    work[o] = scale(u, v) if op == ca.OP_MUL else shift(
-                        u, v if op == ca.OP_ADD else -v)
-                elif isinstance(v, Affine) and isinstance(u, float) and op in (
-                        ca.OP_ADD, ca.OP_MUL):
-                    work[o] = shift(v, u) if op == ca.OP_ADD else scale(v, u)
-                else:
-                    work[o] = _binary(op, form(i), form(j))
-            elif kind == "un":
-                _, o, op, i = ins
-                x = form(i)
-                if op == ca.OP_NEG:
-                    work[o] = neg(x)
-                elif op == ca.OP_TWICE:
-                    work[o] = twice(x)
-                else:
-                    work[o] = taylor(x, *_TAYLOR[op])
-            elif kind == "in":
-                _, o, i, el = ins
-                lo, hi = inputs[i].lo[:, el], inputs[i].hi[:, el]
-                mid = np.clip(0.5 * lo + 0.5 * hi, lo, hi)
-                a = np.zeros((nb, K))
-                if el in col[i]:
-                    a[:, col[i][el]] = np.where(widths[i][:, el] > 0,
-                                                _up(np.maximum(hi - mid, mid - lo)), 0.0)
-                work[o] = Affine(mid, a, np.zeros(nb), lo, hi)
-            elif kind == "const":
-                work[ins[1]] = ins[2]
-            elif kind == "assign":
-                work[ins[1]] = work[ins[2]]
-            elif kind == "iv":
-                _, o, call, args = ins
-                work[o] = _interval_only(call(*(form(i).interval for i in args)), K)
-            else:
-                _, s, i, el = ins
-                x = form(s)
-                for dst, src in zip(outs[i], x, strict=True):
-                    if dst.ndim == 2:
-                        dst[:, el] = src
-                    else:
-                        dst[:, el, :] = src
-        start = np.cumsum([0] + [x.lo.shape[1] for x in inputs])
-        cols = np.concatenate([start[i] + act for i, act in enumerate(active)] or [[]])
-        return outs, cols.astype(int)
-
-
-def _binary(op: int, x: Affine, y: Affine) -> Affine:
-    if op == ca.OP_ADD:
-        return add(x, y)
-    if op == ca.OP_SUB:
-        return sub(x, y)
-    if op == ca.OP_MUL:
-        return mul(x, y)
-    z = mul(x, taylor(y, *_TAYLOR[ca.OP_INV]))  # division: x (1/y), and the interval x / y
-    box = iv.intersect(iv.div(x.interval, y.interval), z.interval)
-    return Affine(z.c, z.a, z.e, box.lo, box.hi)
-
-
-def _binary_const(op: int, u: float, v: float, nb: int, k: int) -> Affine:
-    """Two constants: the interval operation on degenerate intervals (rounding rigorous)."""
-    from vpf_sym.certify.sx_interval import _BINARY
-
-    a = Interval(np.full(nb, u), np.full(nb, u))
-    b = Interval(np.full(nb, v), np.full(nb, v))
-    return _interval_only(_BINARY[op](a, b), k)

@@ -45,6 +45,13 @@ class _ParamSX:
     def enclose(self, box: Interval, p: np.ndarray) -> tuple[Interval, Interval | None]:
         """Enclosure (nb, k) of ``f`` over each box with its row of ``p``, and of ``df/dz``
         (nb, k, nz) (None for the natural extension)."""
+        enc, jac, _ = self.enclose_forms(box, p)
+        return enc, jac
+
+    def enclose_forms(self, box: Interval, p: np.ndarray):
+        """As :meth:`enclose`, plus (affine only, else None) the output's affine forms
+        ``(c (nb, k), a (nb, k, K), e (nb, k))`` in the noise symbols of ``z`` (the
+        parameters have no width, so they have no noise symbol)."""
         nb = box.lo.shape[0]
         w = Interval(np.hstack([box.lo, p]), np.hstack([box.hi, p]))
         nat = self._f(w)[0]
@@ -52,19 +59,25 @@ class _ParamSX:
             forms, cols = self._f._affine_forms(w)
             out = forms[0]
             slopes = np.zeros((nb, self.k, self.nz))
-            zc = cols < self.nz
-            rad = 0.5 * (box.hi - box.lo)[:, cols[zc]]
-            sl = _affine_slopes(out.a[:, :, zc], out.e, rad)
-            slopes[:, :, cols[zc]] = sl
-            return iv.intersect(nat, Interval(out.lo, out.hi)), Interval(-slopes, slopes)
+            K = out.a.shape[2]
+            zc = np.ones(K, dtype=bool)  # noise columns kept: those of z and the lifted ones
+            zc[: cols.size] = cols < self.nz
+            zin = np.flatnonzero(cols < self.nz)
+            rad = 0.5 * (box.hi - box.lo)[:, cols[zin]]
+            err = out.e + np.abs(out.a[:, :, cols.size:]).sum(axis=2)
+            slopes[:, :, cols[zin]] = _affine_slopes(out.a[:, :, zin], err, rad)
+            # a parameter column (none: zero width) would be a constant: fold it into e
+            e = out.e + np.abs(out.a[:, :, ~zc]).sum(axis=2) * (1.0 + 4 * _EPS)
+            return (iv.intersect(nat, Interval(out.lo, out.hi)), Interval(-slopes, slopes),
+                    (out.c, out.a[:, :, zc], e))
         if self._jac is None:
-            return nat, None
+            return nat, None, None
         jn = self._jac(w)[0]
         jlo, jhi = np.zeros((nb, self.k, self.nz)), np.zeros((nb, self.k, self.nz))
         jlo[:, self._rows, self._cols], jhi[:, self._rows, self._cols] = jn.lo, jn.hi
         jac = Interval(jlo, jhi)
         if not self.centred:
-            return nat, jac
+            return nat, jac, None
         c = np.clip(box.mid, box.lo, box.hi)
         cw = np.hstack([c, p])
         acc = self._f(Interval(cw, cw))[0]
@@ -72,7 +85,7 @@ class _ParamSX:
         terms = iv.mul(jac, Interval(dx.lo[:, None, :], dx.hi[:, None, :]))
         for j in range(self.nz):
             acc = iv.add(acc, Interval(terms.lo[:, :, j], terms.hi[:, :, j]))
-        return iv.intersect(nat, acc), jac
+        return iv.intersect(nat, acc), jac, None
 
 
 def _affine_slopes(a: np.ndarray, e: np.ndarray, rad: np.ndarray) -> np.ndarray:

@@ -167,6 +167,8 @@ def _bounds(oc: ObstacleConditions, opts) -> dict[str, Bound]:
         yl, yh = cell.roots(oc.delta_d)
         # bounded squared: the gap g of the norm is the gap 1 - (1 - g)^2 of its square
         sq = dict(tight, rel_gap=1.0 - (1.0 - tight["rel_gap"]) ** 2)
+        if hasattr(cell.coupling, "pick_mode"):  # spread bound alone where it is as tight
+            cell.coupling.pick_mode(yl, yh)
         coup.append(_three_ways(cell.coupling, yl, yh, "max", "sup norm(P_n Lambda^-1 e_n)",
                                 y_state, abs_gap=(tight["rel_gap"] * m_scale) ** 2, **sq))
         if cell.blac_ft is not None and cell.blac_B is not None:
@@ -175,10 +177,12 @@ def _bounds(oc: ObstacleConditions, opts) -> dict[str, Bound]:
             absf = ca.Function("abs_f_t", [y], [ca.fabs(cell.blac_ft(y))])
             ft.append(_three_ways(absf, gl, gh, "max", "sup abs(f_t) on Gamma", y_state, **tight))
             B.append(_three_ways(cell.blac_B, gl, gh, "min", "inf B on Gamma", y_state, **tight))
-    k = _merge(coup)  # of the squared norm: take roots (monotone)
-    k = dataclasses.replace(k, rigorous=float(np.sqrt(k.rigorous)),
-                            optimized=float(np.sqrt(max(k.optimized, 0.0))),
-                            sampled=float(np.sqrt(max(k.sampled, 0.0))))
+    k = _merge(coup)  # of the squared norm: take roots (monotone), and the gap of the norm
+    rig, opt = float(np.sqrt(k.rigorous)), float(np.sqrt(max(k.optimized, 0.0)))
+    best = max(opt, float(np.sqrt(max(k.sampled, 0.0))))
+    k = dataclasses.replace(k, rigorous=rig, optimized=opt,
+                            sampled=float(np.sqrt(max(k.sampled, 0.0))),
+                            gap=0.0 if rig == best else abs(rig - best) / max(rig, best, 1e-300))
     out = {"phi": _merge(phi), "m": _merge(m), "coupling": k}
     if ft:
         out["f_t"], out["B"] = _merge(ft), _merge(B)

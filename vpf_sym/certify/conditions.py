@@ -229,7 +229,8 @@ def _joint_cell(label, y, z, x, e_n, H, v, D, force, force0, ylo, yhi, Dq,
     :class:`~vpf_sym.certify.solve_form.SolveFormFunction`; with ``velocity = (kd, c(q, v),
     v_bar)`` it also carries ``velocity_sup``, its sup over the velocity ball as a function of
     ``y`` (:mod:`~vpf_sym.certify.velocity_sup`), which the certifier bounds instead."""
-    from vpf_sym.certify.quadform import BilinearForm, NormForm, RayleighForm
+    from vpf_sym.certify.normform import NormForm
+    from vpf_sym.certify.quadform import BilinearForm, RayleighForm
     from vpf_sym.certify.velocity_sup import VelocityBallSup
 
     n = D.shape[0]
@@ -251,7 +252,8 @@ def _joint_cell(label, y, z, x, e_n, H, v, D, force, force0, ylo, yhi, Dq,
         m=RayleighForm(y, D, e_n, "m", Dq=Dq),
         q=ca.Function("q", [y], [x]),
         x=ca.Function("x", [y], [x]),
-        coupling=NormForm(y, D, e_n, ca.SX.eye(n) - e_n @ e_n.T, "coupling2", Dq=Dq),
+        coupling=NormForm(y, D, e_n, ca.SX.eye(n) - e_n @ e_n.T, "coupling2", Dq=Dq,
+                          tangent=True),  # e_n is a unit vector: P_n its tangent projector
         blac_B=blac_B, blac_ft=blac_ft,
         rest_phi=BilinearForm(y, D, e_n, force0, "phi_rest", Dq=Dq),
         blac_force=None if n != 2 else ca.Function("F_t", [y], [ca.dot(

@@ -33,6 +33,15 @@ So the lower bound of ``m`` needs no inverse at all, and every enclosure converg
 range as boxes shrink (overestimation ``O(width^2)``, with the constants of the
 well-conditioned ``D~``, not those of ``||D^-1||``: for the ur5 band ``||D^-1||_2`` reaches 60).
 
+``beta`` is the smaller of the interval bound above and (forms with ``vertex_beta``) the
+vertex bound of :func:`~vpf_sym.certify._vertex.congruence_up` on the affine form of ``D``,
+exact to first order. The LAC coupling (:class:`~vpf_sym.certify.normform.NormForm` with
+``tangent=True``) also has a
+bound that ignores the chart of ``e_n``: ``|P_n D^-1 e_n| <= (lambda_max - lambda_min)(D^-1)
+/ 2`` (:func:`~vpf_sym.certify._vertex.spread_up`). ur5-ball, boxes of half-width 0.2 / 0.1
+around the worst coupling state (squared norm, sampled max 864): 2119 / 1077 before, 983 /
+883 with both.
+
 The classes have the interface of :class:`~vpf_sym.certify.sx_interval.IntervalFunction`
 (``enclose``, ``evaluate``, ``n``, ``m``, ``centred``, ``function``, ``negated``), so
 :func:`~vpf_sym.certify.bnb.maximize` takes them as they are. ``centred`` is False: the
@@ -59,18 +68,26 @@ from vpf_sym.certify._residual_ops import (  # noqa: F401 - re-exported for velo
     _spectral_up,
     _sqrt_up,
 )
+from vpf_sym.certify._vertex import congruence_forms, congruence_up
 from vpf_sym.certify.interval import Interval
 from vpf_sym.certify.solve_form import _matmul
 from vpf_sym.certify.sx_interval import IntervalFunction, _check_box
 from vpf_sym.exceptions import InputError
 
-__all__ = ["BilinearForm", "NormForm", "RayleighForm"]
+__all__ = ["BilinearForm", "RayleighForm"]
 
 _EPS = np.finfo(float).eps
 # Affine arithmetic (:mod:`._affine`) for the enclosures of ``D``, the vectors and the main
 # parts (instead of centred forms): much tighter on the CRBA chain of ``D(q)`` (ur5 band:
 # sup(-phi_n) bound 167 instead of 484 after 6.1e4 boxes), ~15 % more CPU per box.
 USE_AFFINE = True
+# ``beta`` also from the affine form of ``D`` at the vertices of its noise cube
+# (:func:`._vertex.congruence_up`), for the forms that ask for it (``vertex_beta``: the
+# coupling's :class:`NormForm` with ``tangent=True``, which needs those forms anyway). ur5
+# band, box of half-width 0.2 around the worst coupling state: 0.30 -> 0.21 (sampled true
+# 0.11). For ``sup (-phi_n)`` it did not pay: at 45,044 boxes 182.4 -> 179.9 for 35 % more
+# time (the wide boxes' beta is dominated by the chart's error symbols).
+USE_VERTEX = True
 
 
 @dataclass(frozen=True)
@@ -88,10 +105,14 @@ class _BoxData:
     kappa: np.ndarray | None = None
     split: np.ndarray | None = None
     beta: np.ndarray | None = None
+    eforms: tuple | None = None  # affine forms of G D G^T - I (:func:`._vertex.congruence_forms`)
+    E: Interval | None = None  # interval enclosure of G D G^T - I (nb, k, k)
 
 
 class _InverseForm(IntervalFunction):
     """Shared machinery of the forms: centre data and the remainder factor ``kappa``."""
+
+    vertex_beta = False  # beta (and the forms of G D G^T - I) at the vertices too
 
     # boxes per branch-and-bound step: interval passes over ~1e4 instructions cost ~20 us of
     # numpy overhead each, so larger batches are ~1.4x cheaper per box (bnb.maximize)
@@ -131,25 +152,33 @@ class _InverseForm(IntervalFunction):
         pts = np.atleast_2d(np.asarray(points, dtype=float))
         return np.asarray(self.function(pts.T)).T.reshape(pts.shape[0], 1)
 
-    def _data(self, box: Interval, remainder: bool = True) -> _BoxData:
+    def _data(self, box: Interval, remainder: bool = True, vecs: bool = True) -> _BoxData:
         c = np.clip(box.mid, box.lo, box.hi)
         nb, k = c.shape[0], self.k
         vals = np.asarray(self._centre(c.T)).T.reshape(nb, -1)
         Dc = vals[:, : k * k].reshape(nb, k, k, order="F")
         Dc = 0.5 * (Dc + np.swapaxes(Dc, 1, 2))
         Ms, G = np.zeros_like(Dc), np.zeros_like(Dc)
-        for i in np.flatnonzero(np.all(np.isfinite(Dc), axis=(1, 2))):
-            try:
-                G[i] = np.linalg.inv(np.linalg.cholesky(Dc[i]))
-            except np.linalg.LinAlgError:
-                continue  # any M*, G keep the identities exact; 0 makes the bound infinite
-            Ms[i] = G[i].T @ G[i]
+        fin = np.all(np.isfinite(Dc), axis=(1, 2))
+        try:  # all at once; box by box if one is not positive definite
+            G[fin] = np.linalg.inv(np.linalg.cholesky(Dc[fin]))
+        except np.linalg.LinAlgError:
+            for i in np.flatnonzero(fin):
+                try:
+                    G[i] = np.linalg.inv(np.linalg.cholesky(Dc[i]))
+                except np.linalg.LinAlgError:
+                    G[i] = 0.0  # any M*, G keep the identities exact; 0: the bound is infinite
+        Ms = np.swapaxes(G, 1, 2) @ G
         bad = ~(np.all(np.isfinite(Ms), axis=(1, 2)) & np.all(np.isfinite(G), axis=(1, 2)))
         Ms[bad], G[bad] = 0.0, 0.0
         if not remainder:
             return _BoxData(Ms, G, vals[:, k * k:])
+        forms = None
         if self.use_affine:
-            Dv, slopes = self._Dfun.affine_slopes(box)
+            if self.vertex_beta and USE_VERTEX:
+                Dv, slopes, forms = self._Dfun.affine_slopes(box, return_forms=True)
+            else:
+                Dv, slopes = self._Dfun.affine_slopes(box)
             dD = Interval(-slopes, slopes)
         else:
             Dv, dD = self._Dfun.enclose(box, with_jacobian=True)
@@ -160,6 +189,10 @@ class _InverseForm(IntervalFunction):
         eye = np.broadcast_to(np.eye(k), (nb, k, k))
         E = iv.sub(_matmul(_matmul(Gi, Dm), Gt), _pt(eye))
         beta = _spectral_up(E)
+        eforms = None
+        if forms is not None:  # first-order exact (vertices of the noise cube)
+            eforms = congruence_forms(G, forms.c, forms.a, forms.e)
+            beta = np.minimum(beta, congruence_up(G, eforms))
         one_minus = iv.sub(_pt(np.ones(nb)), _pt(beta)).lo
         with np.errstate(divide="ignore", invalid="ignore"):
             kappa = np.where(one_minus > 0.0, iv.inv(_pt(np.where(one_minus > 0, one_minus, 1.0))
@@ -168,7 +201,8 @@ class _InverseForm(IntervalFunction):
         mag = np.maximum(np.abs(dD.lo), np.abs(dD.hi)).reshape(nb, k, k, self.n, order="F")
         aG = np.abs(G)
         grow = np.einsum("bij,bjlz,bml->bz", aG, mag, aG)  # bnb multiplies by the width
-        return _BoxData(Ms, G, vals[:, k * k:], Dm, self._vfun.enclose(box), kappa, grow, beta)
+        return _BoxData(Ms, G, vals[:, k * k:], Dm, self._vfun.enclose(box) if vecs else None,
+                        kappa, grow, beta, eforms, E)
 
     def _split_hint(self, box: Interval, main: Interval, up: np.ndarray, jac: Interval,
                     d: _BoxData) -> Interval:
@@ -302,52 +336,10 @@ def _s_residual(d: _BoxData, r: Interval) -> Interval:
     return _imv(S, r)
 
 
-class NormForm(_InverseForm):
-    """``f(z) = sign * |P(z) D(z)^-1 a(z)|^2`` (e.g. the LAC coupling ``|P_n D^-1 e_n|^2``, [7]).
+def __getattr__(name: str):
+    """``NormForm`` moved to :mod:`~vpf_sym.certify.normform` (still importable from here)."""
+    if name == "NormForm":
+        from vpf_sym.certify.normform import NormForm
 
-    With ``w = D^-1 a = w_m + D^-1 s``, ``w_m = y* + M* r``, ``s = (I - D M*) r``,
-    ``r = a - D y*`` (module docstring): ``|P w| in |P w_m| +- kappa ||P G^T||_F |G s|``,
-    squared. Arguments as :class:`RayleighForm`, plus ``P`` (j, k).
-    """
-
-    def __init__(self, z: ca.SX, D: ca.SX, a: ca.SX, P: ca.SX, name: str = "f",
-                 sign: float = 1.0, Dq: tuple | None = None):
-        super().__init__(z, D, [a, P], name, sign, Dq)
-        self._args = (z, D, a, P, name)
-        self._pshape = P.shape
-        k = self.k
-        ys, Ms = ca.SX.sym("ys", k), ca.SX.sym("Ms", k, k)
-        wm = ys + Ms @ (a - D @ ys)
-        self._main = _ParamSX(z, ca.vertcat(ys, ca.vec(Ms)), ca.sumsqr(P @ wm), f"{name}_main",
-                              affine=self.use_affine)
-        self.function = ca.Function(name, [z], [sign * ca.sumsqr(P @ ca.solve(D, a))])
-
-    def negated(self) -> NormForm:
-        """``-f``."""
-        z, D, a, P, name = self._args
-        return NormForm(z, D, a, P, f"neg_{name}", -self.sign, self._Dq)
-
-    def enclose(self, box: Interval, with_jacobian: bool = False):
-        """Enclosure (nb, 1) of ``f`` over boxes (nb, nz) (and a split heuristic)."""
-        box = _check_box(box, self.n)
-        d = self._data(box)
-        assert d.D is not None and d.vecs is not None and d.kappa is not None
-        k, nb = self.k, box.lo.shape[0]
-        ys = _mv(d.Ms, d.cv[:, :k])
-        main, jac = self._main.enclose(box, np.hstack([ys, d.Ms.reshape(nb, -1, order="F")]))
-        assert jac is not None
-        j = self._pshape[0]
-        a = Interval(d.vecs.lo[:, :k], d.vecs.hi[:, :k])
-        P = Interval(d.vecs.lo[:, k:].reshape(nb, j, k, order="F"),
-                     d.vecs.hi[:, k:].reshape(nb, j, k, order="F"))
-        s = _s_residual(d, iv.sub(a, _imv(d.D, _pt(ys))))
-        pg = _norm_up(_matmul(P, _pt(np.swapaxes(d.G, 1, 2))))
-        rad = _product_up(_norm_up(_imv(_pt(d.G), s)), pg, d.kappa)
-        nrm = iv.sqrt(Interval(np.maximum(main.lo[:, 0], 0.0), main.hi[:, 0]))
-        hi = iv.sq(iv.add(nrm, _pt(rad))).hi
-        low = iv.sub(nrm, _pt(rad)).lo
-        pos = np.where(low > 0.0, low, 0.0)
-        lo = np.where(low > 0.0, iv.sq(_pt(pos)).lo, 0.0)
-        if with_jacobian:  # steer the splits toward the remainder where it dominates
-            jac = self._split_hint(box, Interval(main.lo[:, :1], main.hi[:, :1]), hi, jac, d)
-        return self._finish(lo, hi, jac, d, with_jacobian)
+        return NormForm
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

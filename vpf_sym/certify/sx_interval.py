@@ -37,7 +37,7 @@ from vpf_sym.certify.interval import Interval
 from vpf_sym.exceptions import InputError
 
 if TYPE_CHECKING:
-    from vpf_sym.certify._affine import AffineEvaluator
+    from vpf_sym.certify._affine_eval import AffineEvaluator
 
 __all__ = ["IntervalFunction", "SXIntervalEvaluator", "UnsupportedOperationError"]
 
@@ -189,7 +189,7 @@ class SXIntervalEvaluator:
 
     def _affine_evaluator(self) -> AffineEvaluator:
         if self._affine is None:
-            from vpf_sym.certify._affine import AffineEvaluator
+            from vpf_sym.certify._affine_eval import AffineEvaluator
 
             self._affine = AffineEvaluator(self)
         return self._affine
@@ -326,11 +326,12 @@ class IntervalFunction:
         m)."""
         return self._parts.f(box)[0]
 
-    def affine_slopes(self, box: Interval) -> tuple[Interval, np.ndarray]:
+    def affine_slopes(self, box: Interval, return_forms: bool = False):
         """Natural enclosure intersected with the affine one (nb, m), and the affine slopes
         (nb, m, n) >= 0: ``|coefficient of x_j's noise symbol| / radius_j``, a first-order
         sensitivity ``~ |df/dx_j|`` without a Jacobian pass, plus the nonlinear error shared
-        in proportion to the widths (a split heuristic, not a bound)."""
+        in proportion to the widths (a split heuristic, not a bound). ``return_forms``: also
+        the output's :class:`~vpf_sym.certify._affine.Affine` forms."""
         box = _check_box(box, self.n)
         forms, cols = self._parts.f._affine_forms(box)
         out = forms[0]
@@ -339,8 +340,11 @@ class IntervalFunction:
         slopes = np.zeros((nb, self.m, self.n))
         from vpf_sym.certify._residual_ops import _affine_slopes
 
-        slopes[:, :, cols] = _affine_slopes(out.a, out.e, 0.5 * (box.hi - box.lo)[:, cols])
-        return enc, slopes
+        ka = cols.size  # the input symbols; the lifted ones (after them) count as error
+        err = out.e + np.abs(out.a[:, :, ka:]).sum(axis=2)
+        slopes[:, :, cols] = _affine_slopes(out.a[:, :, :ka], err,
+                                            0.5 * (box.hi - box.lo)[:, cols])
+        return (enc, slopes, out) if return_forms else (enc, slopes)
 
     def jacobian_enclosure(self, box: Interval) -> Interval:
         """Enclosure of the Jacobian over each box: ``lo``/``hi`` of shape (nboxes, m, n)."""

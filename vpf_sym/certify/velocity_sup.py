@@ -31,7 +31,12 @@ dimensions and 12 root boxes instead of 14 and 144).
 Over a box of ``y`` the ``D^-1`` terms use the residual identities of
 :mod:`~vpf_sym.certify.quadform`: ``w = D^-1 e_n = w_m + delta``, ``w_m = x* + M*(e - D x*)``,
 ``|delta_k| <= rho_k = |G e_k| kappa |G s|`` (per component: the column norms of ``G``; the
-light wrists make ``||G^T||`` large in a few directions only). ``A + V |K_d^T w_m|`` and
+light wrists make ``||G^T||`` large in a few directions only), and also ``|delta_k| <=
+|(G^T G s)_k| + |E G e_k| kappa |G s|`` from ``D^-1 = G^T G - (E G)^T (I + E)^-1 G`` (``E =
+G D G^T - I`` nearly vanishes along those columns of ``G``); the same for ``|b - b_m|``
+(ur5-ball, wide pending boxes: that term 118 -> 66; the ``sup (-phi_n)`` bound at 45,044
+boxes 188.8 -> 175.9 with the lifted errors of ``_affine_eval``; the CLI's 60 s reach 7.1 %
+at 77,812 boxes, load 3-4). ``A + V |K_d^T w_m|`` and
 ``w_m`` are one enclosure (affine arithmetic, :mod:`~vpf_sym.certify._affine`: first-order
 variations cancel), ``|b - K_d^T w_m| <= ||K_d^T G^T|| kappa |G s|``; ``Q`` is enclosed as
 ``sum_k [w_k] [Gamma_k(q)] - [H]`` with ``[w] = [w_m] +- rho``, the Christoffel matrices
@@ -120,6 +125,15 @@ def _col_norms_up(G: np.ndarray) -> np.ndarray:
     return _sqrt_up(acc.hi)
 
 
+def _col_norms_iv(A: Interval) -> np.ndarray:
+    """Upper bounds (nb, n) of the Euclidean norms of the columns of interval matrices."""
+    sq = iv.sq(A)
+    acc = Interval(sq.lo[:, 0, :], sq.hi[:, 0, :])
+    for i in range(1, A.lo.shape[1]):
+        acc = iv.add(acc, Interval(sq.lo[:, i, :], sq.hi[:, i, :]))
+    return _sqrt_up(acc.hi)
+
+
 def _dot_iv(a: Interval, u: np.ndarray) -> Interval:
     """``a^T u`` (nb,) for interval vectors ``a`` (nb, n) and float vectors ``u``."""
     t = iv.mul(a, _pt(u))
@@ -201,7 +215,9 @@ class VelocityBallSup(_InverseForm):
         main = -(ca.dot(e_n, y0) + ca.dot(xs, F0 - D @ y0)) + V * ca.norm_2(K.T @ wm)
         # main and w_m in one enclosure (the split heuristic uses the first row). (Q(w_m) as
         # a third part, to intersect Q with Q(w_m) + sum_k (w - w_m)_k Gamma_k, did not move
-        # the ur5 bound at 2e4 boxes and cost 45 % more per box.)
+        # the ur5 bound at 2e4 boxes and cost 45 % more per box; with lambda_max of its affine
+        # form at the vertices of the noise cube (session 5): no tighter than the interval
+        # bound on a box of half-width 0.2 (13.4 against 13.1), 2.5x the cost per box.)
         self._main = _ParamSX(y, p, ca.vertcat(main, wm), f"{name}_main",
                               affine=self.use_affine)
         # the Christoffel matrices Gamma_k(q) (symmetric, column-major (n, n, n)) over the
@@ -278,6 +294,22 @@ class VelocityBallSup(_InverseForm):
             gcol = _col_norms_up(d.G)  # (nb, n): |G e_k|
             rho = np.minimum(_product_up(gcol, d.kappa[:, None], s[:, None]),
                              _product_up(_sqrt_up(gs), d.kappa, s)[:, None])  # (nb, n)
+            # and D^-1 s = G^T G s - (E G)^T (I + E)^-1 G s (E = G D G^T - I, symmetric):
+            # |(w - w_m)_k| <= |(G^T G s)_k| + |E G e_k| kappa |G s|; E is small along the
+            # columns of G that make |G e_k| large (the light wrists)
+            if d.E is not None:
+                Gs = _imv(Gi, _s_residual(d, r_e))
+                Ms_s = _imv(_pt(Gt), Gs)  # G^T G s
+                mm = iv.abs_(Ms_s).hi  # (nb, n)
+                EG = _matmul(d.E, Gi)
+                egc = _col_norms_iv(EG)  # |E G e_k| (nb, n)
+                alt = iv.add(_pt(mm), _pt(_product_up(egc, d.kappa[:, None], s[:, None]))).hi
+                rho = np.minimum(rho, np.where(np.isnan(alt), np.inf, alt))
+                # the same for b - b_m = K_d^T D^-1 s: |K_d^T G^T G s| + ||E G K_d|| kappa |G s|
+                egk = _norm_up(_matmul(EG, _pt(np.broadcast_to(self._K, (nb, n, n)).copy())))
+                alt_b = iv.add(_pt(_norm_up(_imv(Kt, Ms_s))),
+                               _pt(_product_up(egk, d.kappa, s))).hi
+                eps_b = np.minimum(eps_b, np.where(np.isnan(alt_b), np.inf, alt_b))
             rho = np.where(np.isnan(rho), np.inf, rho)
             w = iv.add(Interval(mw.lo[:, 1:], mw.hi[:, 1:]),
                        Interval(-rho, rho))  # contains D^-1 e_n

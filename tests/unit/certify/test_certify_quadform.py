@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from vpf_sym.certify.interval import Interval
-from vpf_sym.certify.quadform import BilinearForm, NormForm, RayleighForm
+from vpf_sym.certify.normform import NormForm
+from vpf_sym.certify.quadform import BilinearForm, RayleighForm
 from vpf_sym.certify.velocity_sup import VelocityBallSup
 from vpf_sym.exceptions import InputError
 

@@ -14,10 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vpf_sym.certify.conditions import build_conditions
 from vpf_sym.certify.interval import Interval
-from vpf_sym.scenario import load_scenario
-from vpf_sym.scenario.check import load_robot
 
 N_BOXES = 48
 N_POINTS = 6  # states per box (each with 4 velocities)
@@ -27,12 +24,8 @@ MODEL_RTOL = 1e-10
 
 
 @pytest.fixture(scope="module")
-def ur5_boxes():
-    sc = load_scenario("ur5-ball")
-    robot = load_robot(sc)
-    o = sc.obstacles[0]
-    oc = build_conditions(sc, robot, o, sc.certify.max_speed)
-    (cell,) = oc.cells
+def ur5_boxes(ur5_conditions):
+    sc, robot, o, oc, cell = ur5_conditions
     lo, hi = cell.roots(oc.delta_d)
     rng = np.random.default_rng(11)
     k = rng.integers(0, lo.shape[0], N_BOXES)

@@ -2,8 +2,8 @@
 
 ``m = e_n^T D(q)^-1 e_n`` (lower bound by the Rayleigh form, quadform.py) and
 ``sup (-phi_n)`` over the inner band times the declared velocity ball (velocity_sup.py) are
-bounded by branch-and-bound (the LAC coupling form is checked in the unit tests: it does not
-enter the ur5 gains, whose alpha2 is 0). Independent check: 10,000 fresh states
+bounded by branch-and-bound (the LAC coupling bound: test_certify_ur5_coupling.py).
+Independent check: 10,000 fresh states
 drawn uniformly on the inner band (a random direction and a radius in ``[R, R + delta_d]``, not
 the certifier's cube-face parametrisation) and in the velocity ball, with ``D`` and ``c`` from
 Pinocchio (``robot.D``, ``robot.c``), not from the CasADi twin.
@@ -15,11 +15,7 @@ import numpy as np
 import pytest
 
 from vpf_sym.certify.bnb import maximize, minimize
-from vpf_sym.certify.conditions import build_conditions
 from vpf_sym.certify.estimate import optimize_sup
-from vpf_sym.control.bands import band_params
-from vpf_sym.scenario import load_scenario
-from vpf_sym.scenario.check import load_robot
 
 N_STATES = 10_000
 M_GAP = 0.1  # the target gap for the bound of inf m (reached in ~15-25 s)
@@ -32,17 +28,10 @@ MODEL_RTOL = 1e-9  # CasADi twin vs Pinocchio: rounding only (~1e-15 over ~1e3 o
 
 
 @pytest.fixture(scope="module")
-def ur5():
-    sc = load_scenario("ur5-ball")
-    robot = load_robot(sc)
-    o = sc.obstacles[0]
-    oc = build_conditions(sc, robot, o, sc.certify.max_speed)
-    (cell,) = oc.cells
+def ur5(ur5_conditions, inner_band_states):
+    sc, robot, o, oc, cell = ur5_conditions
     rng = np.random.default_rng(7)
-    _, delta_d = band_params(o)
-    u = rng.normal(size=(N_STATES, 6))
-    u /= np.linalg.norm(u, axis=1, keepdims=True)
-    q = np.asarray(o.center, float) + (o.radius + delta_d * rng.random(N_STATES))[:, None] * u
+    q, u = inner_band_states(o, rng, N_STATES)
     p = rng.normal(size=(N_STATES, 6))
     v = sc.certify.max_speed * rng.random((N_STATES, 1)) ** (1 / 6) * p / np.linalg.norm(
         p, axis=1, keepdims=True)  # uniform in the 6-ball
