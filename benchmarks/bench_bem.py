@@ -446,6 +446,58 @@ def _print_mirror() -> None:
               f"{r['max']:.1e}, {r['mean']:.1e} |")
 
 
+def mirror_eval(points: int = 200) -> dict:
+    """Table-fill speed of a 6-D mirror solution: the ur5 joint-space box band (sides 0.4,
+    band 0.3, rho = 0.03: ``control._nd_mesh``, P0, 2 x 192 orthant patches, V = 1 / 0), values
+    at ``points`` chart nodes per level 0.2, 0.4, 0.6, 0.8 delta (64 images each): the value
+    path (:mod:`vpf_sym.bem._mirror_eval`) and the generic path (``Solution.represent`` at the
+    images, value and gradient kernels), CPU time per point on one thread and their largest
+    difference."""
+    from vpf_sym.bem import _fareval
+    from vpf_sym.bem._mirror import reflections
+    from vpf_sym.control import _nd_mesh, _spatial_nd
+    from vpf_sym.control.obstacles import Box
+
+    reg = Box((0.8, -1.2, 0.8, -1.7, -1.7, -0.2), (1.2, -0.8, 1.2, -1.3, -1.3, 0.2))
+    delta, rho = 0.3, 0.03
+    ch, surf, _ = _spatial_nd._chart_and_maps(reg, delta, rho)
+    t0 = time.perf_counter()
+    sol = _nd_mesh.solve_band(reg, surf(0.0), surf(delta), 1.0)
+    setup = time.perf_counter() - t0
+    rng = np.random.default_rng(0)
+    x = np.concatenate([ch.points(0, np.stack([rng.uniform(ch.breaks[j, 0], ch.breaks[j, 2],
+                                                           points) for j in range(1, 6)], 1),
+                                  q * delta) for q in (0.2, 0.4, 0.6, 0.8)])  # fmt: skip
+    old = os.environ.get(_fareval.THREAD_ENV)
+    os.environ[_fareval.THREAD_ENV] = "1"
+    try:
+        sol.represent(x[:4], gradient=False)  # compile / load the kernels
+        t = time.process_time()
+        fast = sol.represent(x, gradient=False)[0]
+        t_fast = time.process_time() - t
+        sig = reflections(6)
+        t = time.process_time()
+        imgs = (sol.centre + sig[:, None, :] * (x - sol.centre)[None]).reshape(-1, 6)
+        slow = sol.base.represent(imgs, gradient=True)[0].reshape(64, -1).sum(axis=0)
+        t_slow = time.process_time() - t
+    finally:
+        if old is None:
+            os.environ.pop(_fareval.THREAD_ENV)
+        else:
+            os.environ[_fareval.THREAD_ENV] = old
+    return {"setup": setup, "fast": t_fast / len(x) * 1e3, "slow": t_slow / len(x) * 1e3,
+            "diff": float(np.abs(fast - slow).max()), "load": os.getloadavg()[0]}
+
+
+def _print_mirror_eval() -> None:
+    r = mirror_eval()
+    print("\n## 6-D mirror solution, table fill (ur5 box band, 800 points x 64 images)\n")
+    print("| path | CPU per point, 1 thread [ms] |\n|---|---|")
+    print(f"| value path (_mirror_eval) | {r['fast']:.2f} |")
+    print(f"| generic (value + gradient kernels) | {r['slow']:.2f} |")
+    print(f"\nlargest difference {r['diff']:.1e}; solve {r['setup']:.0f} s; load {r['load']:.1f}")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="smallest sizes only (smoke run)")
@@ -455,6 +507,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--nd", action="store_true", help="N-D shells only (N = 4, 5, 6)")
     ap.add_argument("--mirror", action="store_true",
                     help="mirror solves on rounded-box bands only (N = 4, 5, 6; minutes)")
+    ap.add_argument("--mirror-eval", action="store_true",
+                    help="6-D mirror solution: table-fill speed of the value path only")
     args = ap.parse_args(argv)
     print(f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}\n")  # fmt: skip
@@ -463,6 +517,9 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.mirror:
         _print_mirror()
+        return 0
+    if args.mirror_eval:
+        _print_mirror_eval()
         return 0
     if args.nd:
         _print_nd(args.quick)

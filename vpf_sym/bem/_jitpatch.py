@@ -21,7 +21,7 @@ import math
 import numba as nb
 import numpy as np
 
-from vpf_sym.bem._jitmaps import _cell_centre_diam2, _map_rule
+from vpf_sym.bem._jitmaps import _cell_centre_diam2, _map_rule, _surface_at
 
 _FLAGS = {"reassoc", "contract", "nsz", "arcp"}
 _jit = nb.njit(cache=True, fastmath=_FLAGS, boundscheck=False, error_model="numpy", nogil=True)
@@ -60,6 +60,65 @@ def _fused(xi, Y, NU, A, B, sign, grad, out, d):
                 out[2 + dim + c] += sign * (b * NU[c, s] - g * d[c])
     out[0] += s0 / (dim - 2)
     out[1] += sign * k0
+
+
+@_jit
+def _sk_targets(xl, j0, accepted, na, Y, NU, W, sign, out):
+    """Values only: ``out[j, 0] += S``, ``out[j, 1] += K`` of one piece (points ``Y``,
+    normals ``NU (N, q)``, weights ``W (q,)`` over ``|S^{N-1}|``) for the targets
+    ``xl[t]``, ``j = j0 + t``, ``t`` in ``accepted[:na]``: the sums of :func:`_fused` with
+    ``A = B = W``.
+    At N = 6 a branch-free pass per target over row views (vectorises; ``Y[c, s]`` indexing
+    and a call per target were 4x slower) and no square root (``r^-6 = (1/r^2)^3``)."""
+    dim = xl.shape[1]
+    if dim == 6:
+        y0, y1, y2, y3, y4, y5 = Y[0], Y[1], Y[2], Y[3], Y[4], Y[5]
+        n0, n1, n2, n3, n4, n5 = NU[0], NU[1], NU[2], NU[3], NU[4], NU[5]
+        for i in range(na):
+            j = j0 + accepted[i]
+            xi = xl[accepted[i]]
+            x0, x1, x2, x3, x4, x5 = xi[0], xi[1], xi[2], xi[3], xi[4], xi[5]
+            s0 = 0.0
+            k0 = 0.0
+            for s in range(W.shape[0]):
+                d0 = x0 - y0[s]
+                d1 = x1 - y1[s]
+                d2 = x2 - y2[s]
+                d3 = x3 - y3[s]
+                d4 = x4 - y4[s]
+                d5 = x5 - y5[s]
+                r2 = d0 * d0 + d1 * d1 + d2 * d2 + d3 * d3 + d4 * d4 + d5 * d5
+                nd = d0 * n0[s] + d1 * n1[s] + d2 * n2[s] + d3 * n3[s] + d4 * n4[s] + d5 * n5[s]
+                ok = 1.0 if r2 > 0.0 else 0.0
+                inv = ok / max(r2, 1e-300)
+                a = W[s] * inv * inv
+                s0 += a
+                k0 += a * inv * nd
+            out[j, 0] += s0 / 4.0
+            out[j, 1] += sign * k0
+        return
+    for i in range(na):
+        j = j0 + accepted[i]
+        xi = xl[accepted[i]]
+        s0 = 0.0
+        k0 = 0.0
+        for s in range(W.shape[0]):
+            r2 = 0.0
+            nd = 0.0
+            for c in range(dim):
+                t = xi[c] - Y[c, s]
+                r2 += t * t
+                nd += t * NU[c, s]
+            if r2 == 0.0:
+                continue
+            ri = 1.0 / math.sqrt(r2)
+            rn = ri
+            for _ in range(dim - 1):
+                rn *= ri
+            s0 += W[s] * rn * r2
+            k0 += W[s] * rn * nd
+        out[j, 0] += s0 / (dim - 2)
+        out[j, 1] += sign * k0
 
 
 @_jit
@@ -192,6 +251,7 @@ def patch_sums(plo, phi, pptr, prow, adapt, x, sign, eta2, top, kind, prm, centr
         cap = max(cap, pptr[e + 1] - pptr[e])
     wk = (np.empty(cap), np.empty(cap), np.empty(cap), np.empty(cap), np.empty(cap))
     XT, ACC = np.empty((dim, cap)), np.empty((2 + 2 * dim, cap))
+    XL = np.empty((cap, dim))  # the patch's targets, contiguous (x[prow] is a random gather)
     ea, eb = np.empty(ew.shape[1]), np.empty(ew.shape[1])
     for e in range(plo, phi):
         j0 = pptr[e]
@@ -201,6 +261,7 @@ def patch_sums(plo, phi, pptr, prow, adapt, x, sign, eta2, top, kind, prm, centr
         k = axis[e]
         for j in range(j0, j0 + npair):
             out[j, :] = 0.0
+            XL[j - j0, :] = x[prow[j]]
         buf = np.empty((top + 2) * npair, np.int64)
         accepted = np.empty(npair, np.int64)
         nroot = 0
@@ -230,7 +291,7 @@ def patch_sums(plo, phi, pptr, prow, adapt, x, sign, eta2, top, kind, prm, centr
                 split = False
                 if level < top:
                     r = 0.0
-                    xt = x[prow[j0 + t]]
+                    xt = XL[t]
                     for c in range(dim):
                         r += (xt[c] - xc[c]) ** 2
                     split = r < eta2 * dm
@@ -246,13 +307,15 @@ def patch_sums(plo, phi, pptr, prow, adapt, x, sign, eta2, top, kind, prm, centr
                 else:
                     _map_rule(kind, prm, cc, hh, k, gpts, gw, gx, gidx, area, RY, RN, RW, ws)
                     Y, NU, W = RY, RN, RW
-                if na <= FUSED_MAX:
+                if not grad:  # values only: one vectorised pass over the points per target
+                    _sk_targets(XL, j0, accepted, na, Y, NU, W, sign, out)
+                elif na <= FUSED_MAX:
                     for i in range(na):
                         j = j0 + accepted[i]
-                        _fused(x[prow[j]], Y, NU, W, W, sign, grad, out[j], dd)
+                        _fused(XL[accepted[i]], Y, NU, W, W, sign, grad, out[j], dd)
                 else:
                     for i in range(na):
-                        xt = x[prow[j0 + accepted[i]]]
+                        xt = XL[accepted[i]]
                         for c in range(dim):
                             XT[c, i] = xt[c]
                     _soa_t(XT, na, Y, NU, W, W, sign, grad, ACC, wk)
@@ -272,7 +335,7 @@ def patch_sums(plo, phi, pptr, prow, adapt, x, sign, eta2, top, kind, prm, centr
                 ea[s] = ew[e, s] * ef[e, s]
                 eb[s] = ew[e, s] * ev[e, s]
             for i in range(npair):
-                xt = x[prow[j0 + i]]
+                xt = XL[i]
                 for c in range(dim):
                     XT[c, i] = xt[c]
             _soa_t(XT, npair, ey[e], en[e], ea, eb, sign, grad, ACC, wk)
@@ -282,3 +345,52 @@ def patch_sums(plo, phi, pptr, prow, adapt, x, sign, eta2, top, kind, prm, centr
                 if grad:
                     for c in range(dim):
                         xout[j, 1 + c] = ACC[2 + c, i] - ACC[2 + dim + c, i]
+
+
+@_jit
+def self_single(kind, prm, centre, half, axis, fp, fw, tx, tw, area):
+    """Compiled twin of :func:`._patches.self_single` (the same pyramid rule, term by term):
+    ``int Phi`` over each cell ``centre +- half`` of facet ``axis`` seen from its node,
+    ``(m,)``. Face rule ``fp (f, N-2)``, ``fw (f,)``; axis rule ``tx, tw`` on [0, 1]."""
+    m, dim = centre.shape
+    d1 = dim - 1
+    out = np.empty(m)
+    T, y, nrm, xc, u, pv = (np.empty(dim), np.empty(dim), np.empty(dim), np.empty(dim),
+                            np.empty(dim), np.empty(dim))  # fmt: skip
+    J, G = np.empty((dim - 1, dim)), np.empty((dim - 1, dim - 1))
+    q = np.empty(d1)
+    for i in range(m):
+        k = axis[i]
+        _surface_at(kind, prm, centre[i], k, T, xc, nrm, J, G)
+        vol = 1.0
+        for c in range(dim):
+            if half[i, c] > 0.0:
+                vol *= half[i, c]
+        tot = 0.0
+        for j in range(d1):
+            for side in (-1.0, 1.0):
+                for f in range(fw.shape[0]):
+                    b = 0
+                    for a in range(d1):  # the face point: coordinate j fixed at the side
+                        if a == j:
+                            q[a] = side
+                        else:
+                            q[a] = fp[f, b]
+                            b += 1
+                    b = 0
+                    for c in range(dim):  # ... and 0 along the facet axis
+                        if c == k:
+                            pv[c] = 0.0
+                        else:
+                            pv[c] = q[b]
+                            b += 1
+                    for t in range(tx.shape[0]):
+                        for c in range(dim):
+                            u[c] = centre[i, c] + tx[t] * pv[c] * half[i, c]
+                        ds = _surface_at(kind, prm, u, k, T, y, nrm, J, G)
+                        r2 = 0.0
+                        for c in range(dim):
+                            r2 += (y[c] - xc[c]) ** 2
+                        tot += tw[t] * fw[f] * tx[t] ** (dim - 2.0) * r2 ** (1.0 - dim / 2) * ds
+        out[i] = tot * vol / ((dim - 2) * area)
+    return out

@@ -28,7 +28,10 @@ two differ at the discretisation error). Cost: rows x images x columns = the col
 full boundary at the orthant nodes (``1/2^N`` of the full assembly) and a ``2^N`` times smaller
 system. Measured (loaded 2-core machine): N = 4 rounded-box band, 4 cells per facet axis:
 full P1 (4,096 unknowns) 131 s, mirror P1 (256) 5 s; the 6-D ur5 box band, P0, 384 unknowns
-(2 x 12,288 patches in full): assembly 5-100 s depending on the load.
+(2 x 12,288 patches in full): assembly 4-100 s depending on the load. Values alone
+(``represent(gradient=False)``, the band-field tables) go through :mod:`._mirror_eval`: the
+same sums by value-only compiled kernels, ~7x faster (ur5 box band: 5.5 ms of CPU per point
+for the 64 images, ``benchmarks/bench_bem.py --mirror-eval``).
 """
 
 from __future__ import annotations
@@ -40,7 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vpf_sym._validate import as_points, as_vector
-from vpf_sym.bem import _assembly, _collocation, _p1solve
+from vpf_sym.bem import _assembly, _collocation, _mirror_eval, _p1solve
 from vpf_sym.bem._p1patch import P1Boundary, p1_boundary
 from vpf_sym.bem._regions import Ball
 from vpf_sym.bem.bc import node_data
@@ -93,6 +96,10 @@ class MirrorSolution(_PointValues):
         p = as_points("points", points, self.base.domain.dim)
         m, dim = p.shape
         sig = reflections(dim)
+        if not gradient:  # the table fill: compiled value-only sums (same rules, _mirror_eval)
+            fast = _mirror_eval.values(self.base, self.centre, sig, p)
+            if fast is not None:
+                return fast, None
         v, g = self.base.represent(_images(p, self.centre).reshape(-1, dim), gradient)
         val = v.reshape(len(sig), m).sum(axis=0)
         if not gradient:

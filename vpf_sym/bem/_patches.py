@@ -157,10 +157,13 @@ def self_single(geom: PatchGeometry, idx: np.ndarray) -> np.ndarray:
     dim = geom.centre.shape[1]
     d1 = dim - 1
     c, h, k = geom.centre[idx], geom.half[idx], geom.axis[idx]
-    xc = geom.surface(c, k)[0]
     tx, tw = np.polynomial.legendre.leggauss(_GAUSS_T)
     tx, tw = (tx + 1) / 2, tw / 2
     fp, fw = tensor_gauss(d1 - 1, _GAUSS_SELF.get(dim, 4))
+    fast = _compiled_self(geom, c, h, k, fp, fw, tx, tw)
+    if fast is not None:
+        return fast
+    xc = geom.surface(c, k)[0]
     vol = np.prod(np.where(h > 0, h, 1.0), axis=1)
     total = np.zeros(len(idx))
     for j in range(d1):
@@ -175,6 +178,22 @@ def self_single(geom: PatchGeometry, idx: np.ndarray) -> np.ndarray:
             integrand = tx[None, :, None] ** (dim - 2.0) * r2 ** (1.0 - dim / 2) * ds
             total += np.einsum("mtf,t,f->m", integrand, tw, fw) * vol
     return total / ((dim - 2) * sphere_area(dim))
+
+
+def _compiled_self(geom: PatchGeometry, c, h, k, fp, fw, tx, tw) -> np.ndarray | None:
+    """:func:`self_single` by the compiled maps (:func:`._jitpatch.self_single`, the same rule;
+    ~10x faster: 6-D ur5 box level, 192 cells, 11 s -> ~1 s), or None (numba off, or a map
+    without a compiled twin)."""
+    from vpf_sym.bem import _fareval, _patch_quad
+
+    jit = _fareval.kernels("_jitpatch")
+    code = _patch_quad._map_code(geom.fmap)
+    if jit is None or code is None or c.shape[1] < 4:
+        return None
+    cont = np.ascontiguousarray
+    return jit.self_single(code[0], cont(code[1], dtype=float), cont(c, dtype=float),
+                           cont(h, dtype=float), cont(k, dtype=np.int64), cont(fp), cont(fw),
+                           cont(tx), cont(tw), sphere_area(c.shape[1]))
 
 
 def cells(dim: int, counts: np.ndarray, fmap: SphereMap | BoxMap,

@@ -25,6 +25,10 @@ SAME_TOL = 1e-6  # fluxes, mirror vs full (relative to their max): the same kern
 # 1.7e-7 (rounded box); 5x margin. A wrong image sum errs O(1).
 RADIAL_TOL = 2e-4  # N = 4 shell res 4, V against (r^-2 - 4^-1)/(1 - 4^-1): measured 4.9e-5
 # (the full solve's own evaluation is not reflection-symmetric at the 3e-5 level); 4x margin
+SAME_EVAL_TOL = 1e-12  # value path vs gradient path: the same terms summed in another order
+# (~1e4 terms per target, relative rounding ~ n eps = 2e-12 of sum |t| ~ max |V|); measured 1e-15
+SHELL_TOL = {5: 4e-3, 6: 3e-3}  # res 2 shells (1 cell per orthant axis) vs the closed form at
+# 1.15 < r < 1.6: measured 1.9e-3 (N = 5), 1.2e-3 (N = 6), P0 discretisation; ~2x margin
 FD_STEP = 1e-4  # central differences: error ~ h^2 |V'''| ~ 1e-8, rounding ~ 1e-16 / h
 FD_TOL = 1e-5  # ... so 1e-5 absolute (|grad V| ~ 1) leaves a 100x margin
 N4 = 4
@@ -112,3 +116,35 @@ def test_reflections_and_bad_input():
         solve_mirror(dom, CENTRE, neumann={"outer": 0.0, "holes": 0.0})
     with pytest.raises(InputError, match="order must be"):
         solve_mirror(dom, CENTRE, dirichlet={"outer": 0.0, "holes": 1.0}, order=2)
+
+
+@pytest.mark.parametrize("dim", [5, 6])
+def test_mirror_value_path_equals_the_full_path(dim):
+    """``represent(gradient=False)`` (the table fill: :mod:`vpf_sym.bem._mirror_eval`, value-only
+    kernels of ``_jitmirror`` and ``_jitpatch``) = the values of the gradient path (the
+    ``Solution.represent`` sums at the images) to rounding (SAME_EVAL_TOL), at points from
+    near Gamma (every subdivision level) to mid band; and the radial closed form of the shell
+    (constant data: the fast path applies) to the discretisation error (SHELL_TOL)."""
+    from vpf_sym.bem import _mirror_eval
+
+    c = np.linspace(-0.2, 0.3, dim)
+
+    def shell(r):
+        return _patches_boundary(dim, np.full(dim, 2), _patches.sphere_map(c, np.full(dim, r)),
+                                 _regions.Ball(c, r), orthant=True)
+
+    sol = solve_mirror(bem.Domain(outer=shell(2.0), holes=[shell(1.0)]), c,
+                       dirichlet={"outer": 0.0, "holes": 1.0})  # fmt: skip
+    rng = np.random.default_rng(dim)
+    d = rng.normal(size=(60, dim))
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    r = rng.uniform(1.02, 1.6, 60)
+    x = c + d * r[:, None]
+    fast = _mirror_eval.values(sol.base, sol.centre, reflections(dim), x)
+    assert fast is not None
+    np.testing.assert_allclose(sol.represent(x, gradient=False)[0], fast, rtol=0, atol=0)
+    full = sol.represent(x, gradient=True)[0]
+    assert np.abs(fast - full).max() <= SAME_EVAL_TOL * np.abs(full).max()
+    exact = (r ** (2 - dim) - 2.0 ** (2 - dim)) / (1 - 2.0 ** (2 - dim))
+    mid = r > 1.15
+    assert np.abs(fast - exact)[mid].max() < SHELL_TOL[dim]

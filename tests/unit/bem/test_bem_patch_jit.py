@@ -94,17 +94,22 @@ NEAR_CASES = [(4, "ellipsoid"), (4, "rounded box"), (5, "box"), (5, "parallel el
 @pytest.mark.parametrize(("dim", "name"), NEAR_CASES)
 def test_near_sums_compiled_equal_numpy(dim, name, monkeypatch):
     """``near_sums`` (S, K and their gradients per pair): compiled = NumPy to rounding, with
-    targets close enough that every level of subdivision is used."""
+    targets close enough that every level of subdivision is used; also the value-only
+    compiled path (``gradient=False``: its own vectorised sums, N = 6 specialised)."""
     fmap, counts = _maps(dim)[name]
     geom = _patches.cells(dim, counts, fmap)
     x, cols = _pairs(geom, np.random.default_rng(dim + 7), 4 if dim < 6 else 2, 0.05, 0.3)
     sign = -1.0 if dim % 2 else 1.0
     assert _patch_quad._prepared(geom) is not None
     fast = _patch_quad.near_sums(geom, sign, x, cols, True)
+    vals = _patch_quad.near_sums(geom, sign, x, cols, False)  # the value-only kernel path
     monkeypatch.setenv(_fareval.ENV_SWITCH, "0")
     assert _patch_quad._prepared(geom) is None
     ref = _patch_quad.near_sums(geom, sign, x, cols, True)
     assert np.all(np.abs(fast[0] - ref[0]) <= SUM_TOL * ref[0]), f"{name}: S"
+    assert np.all(np.abs(vals[0] - ref[0]) <= SUM_TOL * ref[0]), f"{name}: S (values only)"
+    dev = np.abs(vals[1] - ref[1]).max()
+    assert dev <= SUM_TOL * np.abs(ref[1]).max(), f"N={dim} {name}: K (values only) {dev:.1e}"
     for i, what in [(1, "K"), (2, "grad S"), (3, "grad K")]:
         dev = np.abs(fast[i] - ref[i]).max()
         assert dev <= SUM_TOL * np.abs(ref[i]).max(), f"N={dim} {name}: {what} {dev:.1e}"
@@ -144,3 +149,18 @@ def test_solution_same_with_and_without_kernels_nd(dim, monkeypatch):
     assert np.abs(r1 - r0).max() <= SOLVE_TOL * np.abs(r0).max()
     assert np.abs(v1 - v0).max() <= SOLVE_TOL * np.abs(v0).max()
     assert np.abs(g1 - g0).max() <= SOLVE_TOL * np.abs(g0).max()
+
+
+@pytest.mark.parametrize("dim", [4, 6])
+@pytest.mark.parametrize("name", ["ellipsoid", "rounded box"])
+def test_self_single_compiled_equals_numpy(dim, name, monkeypatch):
+    """The pyramid rule of ``_patches.self_single`` by the compiled maps = NumPy: the same
+    rule point by point, summed in another order (positive terms: relative SUM_TOL)."""
+    fmap, counts = _maps(dim)[name]
+    geom = _patches.cells(dim, counts, fmap)
+    idx = np.random.default_rng(dim).choice(len(geom.axis), 12, replace=False)
+    fast = _patches.self_single(geom, idx)
+    monkeypatch.setenv(_fareval.ENV_SWITCH, "0")
+    ref = _patches.self_single(geom, idx)
+    assert np.all(ref > 0)
+    assert np.all(np.abs(fast - ref) <= SUM_TOL * ref), f"N={dim} {name}"
