@@ -18,14 +18,25 @@ previous ray-chart table with rho = 0.5 delta: ~0.2 at the box's rounded edges, 
 ellipsoid, against its own solve). The distance-based ``Q_n = e_n`` differs from the harmonic
 one by up to 0.45 (median 0.10) for that box, 0.08 (median 0.03) for the ellipsoid.
 
+N-D table fields (N = 5, 6, ``--nd-sample``, also in the full run): time per single-point
+``sample`` (the compiled kernel ``_jit_orthant.sample1`` and the Python path
+``NdSpatialBandField._sample1`` it replaced) and per ``u(q, dq)`` for a 5-D box (a 5-DOF point
+mass, joint space ``R^5``), a 6-D ellipsoid and the 6-D ur5 box (ur5 joint space, the
+``UR5_BOX6`` scenario), mode vpf with the default gains. Their tables are filled from an exact
+stand-in field (``C exp(-3 q_n / delta)``; the sparse fill of ``SPARSE[N]`` and the chart of
+the real build): the evaluation does not depend on the values, and the real builds take
+minutes. Measured (session 5, load 3.0-3.2): sample 12.7 / 16.2 / 26.6 us compiled against
+151 / 269 / 191 us in Python; ``u`` in the band 81 / 68 / 75 us (49-57 us at load 2.9 in an
+earlier run); outside 11-25 us.
+
 Prints Markdown tables. Run: ``python benchmarks/bench_control.py`` (``--quick``: a smoke run
 at a coarse BEM resolution; ``--nd 5 6``: only the harmonic 5-D / 6-D fields, see
-``_nd_table``: ~10 min for N = 5, ~3 min for N = 6 on the loaded test machine;
+``_nd_table``: ~10 min for N = 5 on the loaded test machine; ``--nd 6``: 6-D ellipsoid and
+the ur5 6-D box, 37 s + 114 s at load 1-2.7 (session 5);
 ``--exact 5 6``: the exact-answer ball check of the N-D tables by bins of q_n/delta,
-``_nd_exact``: ~1 min for N = 5, ~3 min for N = 6; ``--nd 6`` also builds the 6-D box,
-~12 min; ``--nd6-loop [--field-in P] [--field-out P]``: the harmonic 6-D box in the ur5
-controller, its confinement / orthogonality checks and the vpf / spf closed loops, see
-``_nd6_loop``).
+``_nd_exact``: ~1 min for N = 5, ~3 min for N = 6; ``--nd6-loop [--field-in P]
+[--field-out P]``: the harmonic 6-D box in the ur5 controller, its confinement /
+orthogonality checks and the vpf / spf closed loops, see ``_nd6_loop``).
 """
 
 from __future__ import annotations
@@ -235,7 +246,7 @@ def _nd6_loop(pickle_in: str | None, pickle_out: str | None) -> None:
     if pickle_in:
         with open(pickle_in, "rb") as fh:
             fld = pickle.load(fh)
-    else:  # built directly: bands.py keeps the fallback for 6-D boxes (MIRROR_DEFAULT[6])
+    else:  # built directly (not from the disk cache): the timing of a fresh build
         from vpf_sym.control._spatial_nd import build_nd_field
 
         delta, dd = bands.band_params(obs)
@@ -281,10 +292,15 @@ def _nd6_loop(pickle_in: str | None, pickle_out: str | None) -> None:
     print("|---|---|---|---|---|---|---|")
     for mode in ("vpf", "spf"):
         scm = dataclasses.replace(sc, steering=dataclasses.replace(sc.steering, mode=mode))
+        if mode == "spf":  # the stall sits on a chart-face seam, where the table's Q_n jumps
+            # (median 3 deg): at rtol 1e-8 DOP853 chatters for > 15 min; 1e-4 takes ~80 s
+            scm = dataclasses.replace(scm, sim=dataclasses.replace(scm.sim, rtol=1e-4,
+                                                                   atol=1e-6))
         t = time.perf_counter()
         res = simulate(scm, robot=robot, controller=build_controller(scm, robot))
         m = res.metrics
-        print(f"| {mode} | {m.reached} | {m.final_error:.3g} | {m.penetrated} | "
+        print(f"| {mode} (rtol {scm.sim.rtol:g}) | {m.reached} | {m.final_error:.3g} | "
+              f"{m.penetrated} | "
               f"{m.min_clearance[0]:.3g} | {m.stalled} | {time.perf_counter() - t:.0f} |")
 
 
@@ -335,6 +351,133 @@ def _nd_exact(dims: list[int]) -> None:
                   f"{np.nanmax(eb[k]):.1e} | {np.nanmean(ab[k]):.1f}, {np.nanmax(ab[k]):.1f} |")
 
 
+class _ExactStandIn:
+    """``represent`` of a BEM solution replaced by ``top exp(-3 (q_n - q0) / (q1 - q0))``."""
+
+    def __init__(self, region, rho: float, q0: float, q1: float, top: float):
+        self.region, self.rho, self.q0, self.q1, self.top = region, rho, q0, q1, top
+
+    def represent(self, x, gradient=False):
+        q = self.region.closest(x)[0] - self.rho
+        return self.top * np.exp(-3.0 * (q - self.q0) / (self.q1 - self.q0)), None
+
+
+def _standin_field(region, delta: float, dd: float, rho: float, key: tuple = ()):
+    """An ``NdSpatialBandField`` on the production chart and levels with tables filled (sparse
+    grid of ``SPARSE[N]``) from :class:`_ExactStandIn` instead of two BEM solves."""
+    from vpf_sym.control import _spatial_nd as S
+    from vpf_sym.control.fields import C_V1N
+
+    ch, _, kappa = S._chart_and_maps(region, delta, rho)
+    kappa += S.GRADING * delta
+    sp = S.SPARSE.get(region.dim)
+    F1 = S._table(_ExactStandIn(region, rho, 0.0, delta, C_V1N), ch,
+                  S._qlevels(S.NQ, 0.0, delta, kappa), C_V1N, sp)
+    F2 = S._table(_ExactStandIn(region, rho, dd, delta, 1.0), ch,
+                  S._qlevels(S.NQ2, dd, delta, kappa + dd), 1.0, sp)
+    return S.NdSpatialBandField(region, delta, dd, rho, ch, F1, F2, kappa, kappa + dd, None,
+                                None, key=key)
+
+
+POINT5 = ('<robot name="point5"><link name="world"/>{links}{joints}</robot>')
+
+
+def _point5_urdf(folder) -> str:
+    """A point mass on x, y, z prismatic joints, then revolute joints about z and x carrying
+    unit inertias (joint space ``R^5``, ``D`` constant and positive definite)."""
+    from pathlib import Path
+
+    link = ('<link name="{0}"><inertial><mass value="{1}"/><inertia ixx="{2}" ixy="0" '
+            'ixz="0" iyy="{2}" iyz="0" izz="{2}"/></inertial></link>')
+    joint = ('<joint name="j{0}" type="{4}"><parent link="{1}"/><child link="{2}"/>'
+             '<axis xyz="{3}"/><limit lower="-5" upper="5" effort="100" velocity="10"/>'
+             '</joint>')
+    names = ["s0", "s1", "s2", "s3", "p"]
+    axes = ["1 0 0", "0 1 0", "0 0 1", "0 0 1", "1 0 0"]
+    kinds = ["prismatic"] * 3 + ["revolute"] * 2
+    links = "".join(link.format(nm, 1.0 if nm == "p" else 0.0, 1.0 if k >= 3 else 0.0)
+                    for k, nm in enumerate(names))
+    joints = "".join(joint.format(k, "world" if k == 0 else names[k - 1], names[k], axes[k],
+                                  kinds[k]) for k in range(5))
+    path = Path(folder) / "point5.urdf"
+    path.write_text(POINT5.format(links=links, joints=joints))
+    return str(path)
+
+
+def _nd_sample_cases(folder):
+    """(name, controller, q in the band, q outside) of the N = 5, 6 table fields."""
+    import copy
+
+    from vpf_sym.control import bands, build_controller
+    from vpf_sym.scenario.check import check_scenario
+    from vpf_sym.scenario.load import scenario_from_dict
+
+    box5 = {"robot": _point5_urdf(folder), "space": "joint", "start": [-0.8, 0.05, 0.0, 0.02, 0.0],
+            "target": [0.8, 0.0, 0.0, 0.0, 0.0],
+            "pd": {"kp": 1.0, "kd": 2.0, "gravity_compensation": True},
+            "steering": {"mode": "vpf", "gains": "default"},
+            "obstacles": [{"name": "box5", "shape": "box", "lower": [-0.15] * 5,
+                           "upper": [0.15, 0.2, 0.1, 0.15, 0.25], "band": 0.3}]}
+    ell6 = copy.deepcopy(UR5_BOX6)
+    ell6["obstacles"] = [{"name": "egg6", "shape": "ellipsoid",
+                          "center": [1.0, -1.0, 1.0, -1.5, -1.5, 0.0],
+                          "semi_axes": [0.3, 0.35, 0.3, 0.32, 0.33, 0.35], "band": 0.3}]
+    for name, d in (("5-D box, point mass, joint R^5", box5),
+                    ("6-D ellipsoid, ur5 joint", ell6), ("6-D box, ur5 joint", UR5_BOX6)):
+        sc = scenario_from_dict(d)
+        robot = check_scenario(sc)
+        obs = sc.obstacles[0]
+        key = bands._key(obs, len(sc.start), "harmonic")
+        delta, dd = bands.band_params(obs)
+        rho = bands.ROUNDING * delta if obs.shape == "box" else 0.0
+        bands.FIELD_CACHE[key] = _standin_field(bands.band_region(obs, len(sc.start)), delta,
+                                                dd, rho, key=key)
+        try:
+            ctrl = build_controller(sc, robot)
+        finally:
+            del bands.FIELD_CACHE[key]
+        fld = ctrl.steering[0].field
+        c = fld.chart.c
+        e = np.linspace(-1.0, 1.0, len(c)) + 0.3
+        e /= np.linalg.norm(e)
+        lo, hi = 0.0, 4.0
+        for _ in range(60):  # q in the band at q_n = 0.5 delta (0.3 delta for the LAC-free
+            mid = 0.5 * (lo + hi)  # part would be the same cost)
+            if fld.signed_distance((c + mid * e)[None])[0] > 0.5 * delta:
+                hi = mid
+            else:
+                lo = mid
+        yield name, ctrl, c + hi * e, np.asarray(sc.start, dtype=float)
+
+
+def _nd_sample(n: int) -> None:
+    import tempfile
+
+    print("\n| N-D table field (stand-in table, mode vpf) | sample compiled [us] | sample "
+          "Python [us] | u in band [us] | u outside band [us] |")
+    print("|---|---|---|---|---|")
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, ctrl, q_in, q_out in _nd_sample_cases(tmp):
+            fld = ctrl.steering[0].field
+            x = q_in[None]
+            fast = _best(lambda: fld.sample(x), n)  # noqa: B023 (called inside the loop)
+            slow = _best(lambda: fld._sample1(x), max(n // 10, 20))  # noqa: B023
+            print(f"| {name} | {fast:.1f} | {slow:.0f} | {_time(ctrl, q_in, n):.1f} | "
+                  f"{_time(ctrl, q_out, n):.1f} |")
+
+
+def _best(fn, n: int, repeats: int = 5) -> float:
+    """Best of ``repeats`` batches of ``n`` calls of ``fn()`` [us per call]."""
+    fn()
+    best = np.inf
+    for _ in range(repeats):
+        t = time.perf_counter()
+        for _ in range(n):
+            fn()
+        best = min(best, (time.perf_counter() - t) / n * 1e6)
+    return best
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="few repetitions (smoke run)")
@@ -342,6 +485,8 @@ def main(argv=None) -> int:
                     help="only the harmonic N-D field table for these N (5, 6; minutes each)")
     ap.add_argument("--exact", type=int, nargs="*", default=None, metavar="N",
                     help="only the exact-answer ball check of the N-D tables (5, 6)")
+    ap.add_argument("--nd-sample", action="store_true",
+                    help="only the N = 5, 6 table fields: sample and u(q, dq) timings")
     ap.add_argument("--nd6-loop", action="store_true",
                     help="only the harmonic 6-D box in the ur5 controller and closed loop")
     ap.add_argument("--field-in", default=None, help="--nd6-loop: a pickled field to reuse")
@@ -349,6 +494,9 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.nd6_loop:
         _nd6_loop(args.field_in, args.field_out)
+        return 0
+    if args.nd_sample:
+        _nd_sample(2000)
         return 0
     if args.exact is not None:
         _nd_exact(args.exact or [5])
@@ -369,6 +517,8 @@ def main(argv=None) -> int:
             setattr(_spatial, k, v)
     try:
         _tables(args.quick, n)
+        if not args.quick:
+            _nd_sample(n)
     finally:
         for k, v in saved.items():
             setattr(_spatial, k, v)

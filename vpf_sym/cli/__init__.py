@@ -16,7 +16,8 @@ from collections.abc import Sequence
 from vpf_sym._version import __version__
 
 # Subcommand modules, in the order ``vpf --help`` lists them.
-COMMAND_MODULES = ("robots", "simulate", "plot_field", "paper", "verify_conditions", "export")
+COMMAND_MODULES = ("robots", "simulate", "plot_field", "paper", "verify_conditions", "export",
+                   "cache")
 
 
 def get_argument_parser() -> argparse.ArgumentParser:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -14,7 +15,9 @@ def add_parser(subparsers) -> None:
         help="generate C code of a scenario's controller u(q, dq) (CasADi)",
         description="Generate library C code (vpf_controller.c/.h, no main) of the controller "
         "u(q, dq) of SCENARIO, with controller.json and README.md stating the scenario, the "
-        "gains and the C signature. SCENARIO is a .toml file or a built-in name.",
+        "gains and the C signature. SCENARIO is a .toml file or a built-in name. Harmonic "
+        "N >= 5 table fields are written as the data file vpf_controller_tables.bin, loaded "
+        "by vpf_init(path) in the C code.",
     )
     p.add_argument("scenario", metavar="SCENARIO", help="scenario file or built-in name")
     p.add_argument("--out", metavar="DIR", type=Path, required=True, help="output folder")
@@ -45,6 +48,10 @@ def run(args: argparse.Namespace) -> int:
             return 2
         gains = "certified"
     path = export_controller(args.scenario, args.out, gains=gains)
-    for name in ("vpf_controller.c", "vpf_controller.h", "controller.json", "README.md"):
+    meta = json.loads((path.parent / "controller.json").read_text())
+    for name in [*meta["files"], "controller.json", "README.md"]:
         print(f"wrote {path.parent / name}")
+    if meta.get("tables"):
+        print(f"the N-D field tables are in {meta['tables']['file']}: call "
+              "vpf_init(path) once before vpf_u (README.md)")
     return 0

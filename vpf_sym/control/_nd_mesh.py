@@ -55,10 +55,10 @@ MIRROR_H = {5: 0.5, 6: 0.8}  # boxes N = 5, 6: mirror solve, patches across the 
 MIRROR_MAX_PATCHES = {5: 1500, 6: 500}  # mirror solve: unknown patches per surface beyond
 # which bands.py keeps the fallback (the assembly grows with its square and the number of
 # images: 6-D 1458 patches ~50x the 192 case; 5-D 513 patches: solve 16 s)
-MIRROR_DEFAULT = {5: True, 6: False}  # mirrored boxes harmonic by default? N = 6 not yet:
-# the ur5 box build (22 min at load 7-9) fails build_nd_field's end-slope check (+0.027:
-# Q_n = -e_n at some end-level nodes), so bands.py keeps the distance fallback;
-# build_nd_field(...) still builds on request
+MIRROR_DEFAULT = {5: True, 6: True}  # mirrored boxes harmonic by default (bands.py); N = 6
+# since session 5: the ur5 box build passes every check of build_nd_field (decrease, end
+# slopes, capacity bracket) in 163 s at load 2.2-4.6 (sparse level 4, value-only mirror sums:
+# _spatial_nd docstring); until then 11-22 min and a failed end-slope check (fallback)
 
 
 def mirrored(region: Region) -> bool:
@@ -122,7 +122,7 @@ def ellipsoid_surface(c: np.ndarray, ax: np.ndarray, q: float):
 
 def solve_band(region: Region, inner, outer, v_inner: float) -> bem.Solution | MirrorSolution:
     """``V`` harmonic between the level surfaces ``inner`` (``V = v_inner``) and ``outer``
-    (``V = 0``): ``bem.solve``, or the mirror solve about the box centre (6-D boxes)."""
+    (``V = 0``): ``bem.solve``, or the mirror solve about the box centre (5-D, 6-D boxes)."""
     dom = bem.Domain(outer=outer, holes=[inner])
     data = {"outer": 0.0, "holes": v_inner}
     if mirrored(region):

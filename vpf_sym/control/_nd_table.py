@@ -3,7 +3,9 @@
 :func:`_table` evaluates a BEM solution (or any object with ``represent``) at the chart nodes
 of every level of :mod:`~vpf_sym.control._spatial_nd`, every node or a sparse grid filled by
 the combination technique (:mod:`._sparse_table`); :func:`_repair` replaces the combined node
-columns that break the maximum principle by the BEM values.
+columns that break the maximum principle by the BEM values (V1n tables; V2n tables skip it,
+see :func:`~vpf_sym.control._spatial_nd.build_nd_field`). Mirror solutions evaluate the
+nodes through the compiled value-only sums (:mod:`vpf_sym.bem._mirror_eval`).
 """
 
 from __future__ import annotations
@@ -16,12 +18,15 @@ from vpf_sym.control._sparse_table import combine, sparse_mask
 
 
 def _table(sol, ch: OrthantChart, levels: np.ndarray, v_first: float,
-           sparse: int | None = None, stats: dict | None = None) -> np.ndarray:
+           sparse: int | None = None, stats: dict | None = None,
+           repair: bool = True) -> np.ndarray:
     """``F`` (N, nmax^(N-1), nq): the BEM solution at the chart nodes (zero padded); the end
     levels get the Dirichlet values exactly. ``sparse = L``: evaluate only the sparse grid of
     total level ``L`` and fill the rest by the combination technique
     (:mod:`~vpf_sym.control._sparse_table`); ``None``: every node. ``stats["bem_points"]``
-    is increased by the number of representation-formula evaluations."""
+    is increased by the number of representation-formula evaluations. ``repair``: sparse
+    tables get :func:`_repair` (V1n); False leaves the combination as it is (V2n, see
+    :func:`~vpf_sym.control._spatial_nd.build_nd_field`)."""
     n = ch.dim
     nmax = int(ch.sizes.max())
     nq = len(levels)
@@ -62,7 +67,8 @@ def _table(sol, ch: OrthantChart, levels: np.ndarray, v_first: float,
             blk[tuple(slice(0, int(ch.sizes[j])) for j in cols)] = combine(
                 sub, [ch.nodes(j) for j in cols], [int(ch.cells[j][0]) for j in cols], sparse)
         out[..., 0], out[..., -1] = v_first, 0.0
-        _repair(out, sol, ch, levels, v_first, stats)
+        if repair:
+            _repair(out, sol, ch, levels, v_first, stats)
     return out
 
 

@@ -45,28 +45,47 @@ patches per surface for the benchmark box, patches across the edges). Until sess
 carried 0.8x the rigorous capacity lower bound (flux 1.35 C < 1.66 C, :mod:`._capacity`), so
 its V1n was ~25 % weak across the band; the mirror solve gives 1.96-2.00 (P1 mirror: 2.06).
 Every box build now checks the table's flux against those bounds (:func:`_check_capacity`).
-6-D boxes (not built by default, ``_nd_mesh.MIRROR_DEFAULT[6]``): mirror solve of
-:mod:`vpf_sym.bem._mirror` (192 orthant patches per surface for the ur5 box, patches across
-the edges), uniform V1n levels from 0.2 delta (``NQ_MIRROR``). ur5 box (sides 0.4, band
-0.3), session 4, load 7-9: graded levels + repair: 687 s, decrease check passed, but
-``Q_n = -e_n`` on Gamma at 1458 face-centre columns (BEM V > C within 0.06 delta of Gamma);
-table vs direct BEM at 0.15 <= q_n/delta <= 0.85: V1n mean 5.4e-3 C, max 2.1e-2 C, Q_n mean
-4.2 deg, max 21 deg (e_n: mean 15 deg). Uniform levels: 1351 s, failed the end-slope check
-(+0.027; raw BEM columns checked at 15 nodes all have negative end slopes, -0.011 at the
-corners: the combination's error near Gamma_delta), hence the end-slope repair rule.
+6-D boxes (``_nd_mesh.MIRROR_DEFAULT[6]``): mirror solve of :mod:`vpf_sym.bem._mirror`
+(192 orthant patches per surface for the ur5 box, patches across the edges), uniform V1n
+levels from 0.2 delta (``NQ_MIRROR``: the P0 near field is not trusted closer, the Gamma level
+is the exact Dirichlet value), sparse level 4 (``SPARSE_MIRROR``), table values by the
+compiled value-only mirror sums (:mod:`vpf_sym.bem._mirror_eval`, ~7x the generic path).
+ur5 box (sides 0.4, band 0.3), session 5: 30,782 BEM points (552 V1n columns repaired),
+163 s at load 2.2-4.6; worst step -1.5e-3 C, worst end slope -4.7e-4, flux 2.30 C in the
+capacity bracket [2.04, 2.85] (the BEM solution's own flux there: 2.51 +- 0.02). Table vs
+direct BEM at 0.15 <= q_n/delta <= 0.85: V1n mean 3.6e-3 C, max 2.6e-2 C, Q_n mean 3.0 deg,
+max 11.7 deg (e_n: mean 15 deg); 0.05-0.15: V1n max 8.6e-2 C, Q_n mean 6.8, max 31 deg
+(where the direct P0 evaluation is itself unreliable). ``Q_n = e_n`` on Gamma (1e-6 deg at
+4000 random points); on Gamma_delta at 28 of 4000 points near corners with 4+ curved axes
+``Q_n = -e_n``: V1n there is ~1e-4 C (a 6-D point-charge profile) and the tangential cubic
+interpolation dips below 0 (min -3.6e-4 C at 0.97 delta); ``u_l`` vanishes on Gamma_delta
+(V2n = 0). History: session 4 (sparse level 3, the generic evaluation at 36-100 ms per
+point, load 7-9): graded levels 687 s with ``Q_n = -e_n`` on Gamma (BEM V > C within 0.06
+delta of Gamma), uniform levels 1351 s failing the end-slope check (combination error), then
+with the end-slope repair rule (run in session 5): 666 s, 151,274 BEM points (46,080 columns
+repaired, 41,800 of them V2n), flux 2.62, Q_n max 26 deg: hence level 4 and no V2n repair.
 Accuracy against a direct evaluation of the same BEM solution at band points with
 0.15 <= q_n/delta <= 0.85 (``benchmarks/bench_control.py --nd 5 6``):
 5-D ellipsoid ``V1n`` mean 5.9e-4 C, max 2.6e-3 C, ``Q_n`` mean 0.4 deg, max 2.9 deg (the
 distance field's ``e_n``: mean 2.3 deg); 5-D box (mirror solve, level 4, session 4) mean
 6.4e-4 C, max 6.1e-3 C, ``Q_n`` mean 0.55 deg, max 6.2 deg (``e_n``: mean 13 deg; the aligned
-mesh with the centred level stencil had max 41 deg); 6-D ellipsoid mean 2.9e-3 C, max
-3.2e-2 C, ``Q_n`` mean 1.8 deg, max 12 deg (``e_n``: mean 2.5 deg). Closer to Gamma than
+mesh with the centred level stencil had max 41 deg); 6-D ellipsoid mean 2.4e-3 C, max
+2.3e-2 C, ``Q_n`` mean 1.6 deg, max 11.9 deg (``e_n``: mean 2.5 deg; session 5); 6-D box
+(ur5, mirror solve, level 4) mean 3.6e-3 C, max 2.6e-2 C, ``Q_n`` mean 3.0 deg, max 11.7 deg
+(``e_n``: mean 15 deg). Closer to Gamma than
 ~0.15 delta the coarse patch BEM's own near-field evaluation is unreliable at these meshes
 (the direct evaluation there is off by tens of degrees), so neither is checked there.
 6-D closed loop (script, once): ur5 with an ellipsoid (semi-axes 0.3-0.35, band 0.3) in joint
 space on the ur5-ball PD path: VPF reaches (error 1.9e-3 at 60 s, no penetration), SPF
-stalls (error 1.52). Build times (load 3-8 on 2 cores, compiled N-D BEM): 5-D ellipsoid
-~0.5-2 min, 5-D box ~1-4 min (mirror solve; 26 s for MIRROR_H[5] = 0.8), 6-D ellipsoid ~3 min.
+stalls (error 1.52). ur5 box in joint space (``benchmarks/bench_control.py --nd6-loop``): VPF
+reaches (error 1.6e-3, no penetration, 4 s); SPF stalls (error 1.49, clearance 0.27, no
+penetration) on a chart-face seam, where the table's ``Q_n`` is not continuous (the faces'
+tangential interpolants differ: jump median 3.3 deg, max 139 deg at 300 seam points; V1n is
+continuous to 1e-14): at the default rtol 1e-8 DOP853 chatters there for > 15 min, at 1e-4
+it ends in ~80 s (the distance field: 1 s). Build times (load 3-8 on 2 cores, compiled N-D
+BEM): 5-D ellipsoid ~0.5-2 min, 5-D box ~1-4 min (mirror solve; 26 s for MIRROR_H[5] =
+0.8), 6-D ellipsoid ~0.5-3 min (37 s at load ~1, session 5), 6-D box ~2-3 min (114 s at
+load 1-2.7, 163 s at load 2.2-4.6).
 """
 
 from __future__ import annotations
@@ -93,7 +112,12 @@ from vpf_sym.control._nd_mesh import (  # noqa: F401 (re-exported for bands.py a
     within_budget,
 )
 from vpf_sym.control._nd_table import _repair, _table  # noqa: F401 (tests use S._table)
-from vpf_sym.control._orthant_chart import OrthantChart, _interp, level_start1
+from vpf_sym.control._orthant_chart import (
+    OrthantChart,
+    _interp,
+    level_start1,
+    sample1_compiled,
+)
 from vpf_sym.control._spatial import GRADING, _qlevels, _qmap, _qmap1
 from vpf_sym.control.fields import C_V1N, BandField, FieldSample, NdLac, _NdLacMixin
 from vpf_sym.control.obstacles import Box, Ellipsoid, Region
@@ -102,6 +126,9 @@ from vpf_sym.exceptions import BemError
 MAX_DIM = 6  # largest N validated (tests); beyond, bands.py keeps the distance fallback
 SPARSE = {4: None, 5: 4, 6: 3}  # table fill: None = every node, L = sparse grid of total
 # level L (_sparse_table); N = 5: 481 of 2401 nodes per face and level, N = 6: 311 of 16807
+SPARSE_MIRROR = {6: 4}  # 6-D boxes: level 4 (1031 of 16807 nodes): at level 3 the combination
+# broke the decrease / Hopf rules at 4242 V1n columns (17,000 repair evaluations) and its
+# flux was 2.62 C against 2.30 C at level 4 (552 columns repaired), ur5 box, session 5
 TABLE_FLAT = 3  # table: cells on the flat half-axis (boxes) / per ray piece (ellipsoids)
 TABLE_ARC = 3  # table: cells on the arc piece (boxes); >= 3 for a cubic stencil
 NQ = 7  # table levels across [0, delta] (V1n), graded toward Gamma (_qlevels)
@@ -273,8 +300,9 @@ class NdSpatialBandField(_NdLacMixin, BandField):
 
     def sample(self, x) -> FieldSample:
         x = self._pts(x)
-        if len(x) == 1:
-            return self._sample1(x)
+        if len(x) == 1:  # compiled kernel (_jit_orthant) when available, else Python
+            fast = sample1_compiled(self, x)
+            return fast if fast is not None else self._sample1(x)
         q, e, face, u, cols, v1, grad = self._eval(x)
         g = np.linalg.norm(grad, axis=1)
         Qn = np.where((g > 1e-12)[:, None], -grad / np.maximum(g, 1e-300)[:, None], e)
@@ -349,8 +377,15 @@ def build_nd_field(region: Region, delta: float, delta_d: float, rho: float,
         kappa, nq = math.inf, NQ_MIRROR
     kappa2 = kappa + delta_d
     sparse, stats = SPARSE.get(region.dim), {"bem_points": 0}
+    if mirrored(region) and region.dim in SPARSE_MIRROR:
+        sparse = SPARSE_MIRROR[region.dim]
     F1 = _table(sol1, ch, _qlevels(nq, 0.0, delta, kappa), C_V1N, sparse, stats)
-    F2 = _table(sol2, ch, _qlevels(NQ2, delta_d, delta, kappa2), 1.0, sparse, stats)
+    # V2n is not repaired: it sets only the magnitude (sampled clipped to [0, 1]), never the
+    # direction, and no check reads it; at 6-D box corners it is ~1e-4 near Gamma_delta, below
+    # the combination's error, so the rules would replace ~40 % of its columns (ur5 box:
+    # 41,800 columns, 125,000 BEM points, 4/5 of the build)
+    F2 = _table(sol2, ch, _qlevels(NQ2, delta_d, delta, kappa2), 1.0, sparse, stats,
+                repair=False)
     steps = np.diff(F1, axis=-1)
     live = np.any(F1[..., 1:-1] != 0, axis=-1)  # padded entries are all zero
     worst = float(np.max(steps[live])) if np.any(live) else -1.0

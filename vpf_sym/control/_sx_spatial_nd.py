@@ -1,4 +1,4 @@
-"""CasADi SX twin of the N-D (N = 4) tabulated BEM band field of a box or ellipsoid (private).
+"""CasADi SX twin of the N-D (N >= 4) tabulated BEM band field of a box or ellipsoid (private).
 
 Mirrors, operation for operation, ``NdSpatialBandField._sample1`` (the single-point path that
 ``ObstacleSteering.force`` takes in the control loop):
@@ -28,10 +28,23 @@ levels of the stencil are then picked by exact ``if_else`` chains. The ``4^N`` b
 contracted level axis first (64 + 64 four-term dot products for ``N = 4``), so the SX graph
 stays small (~10^4 nodes) and the difference to the numeric ``einsum`` is the rounding of the
 summation order only.
+
+Lean export (:func:`gather_tables`, used by ``symbolic.export_controller`` for N >=
+:data:`LEAN_DIM`): an interpolant's values are constants that CasADi's C code embeds (1.2M
+entries at N = 6). Inside ``with gather_tables() as sink`` the lookups of those tables are
+instead recorded: each stencil's ``4^N`` flat table indices ``(node n_q + iq + c)`` become SX
+expressions of the state and the entries a fresh SX symbol ``vals``; the exporter evaluates
+the indices, gathers ``table[index]`` from a table *input* (CasADi MX parametric indexing, the
+data passed by pointer) and feeds ``vals``. The arithmetic after the lookup is unchanged, so
+the exported values equal the embedded twin's.
 """
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
+from collections.abc import Iterator
+from dataclasses import dataclass
 from types import SimpleNamespace
 
 import casadi as ca
@@ -48,6 +61,36 @@ from vpf_sym.control._sx_fields import (
 from vpf_sym.control._sx_spatial import _dot, _pick, _qmap1
 from vpf_sym.control.fields import C_V1N
 from vpf_sym.control.obstacles import Box, Ellipsoid
+
+LEAN_DIM = 5  # N-D tables from this N on are gathered from run-time data in `vpf export`
+_SINK: contextvars.ContextVar[list | None] = contextvars.ContextVar("vpf_gather", default=None)
+
+
+@dataclass(frozen=True)
+class Gathered:
+    """One recorded table lookup: ``vals = data[idx]`` (both (4^N,)) with ``data`` the flat
+    table (levels fastest) of the field array ``source`` (its ``id`` dedups inputs)."""
+
+    name: str
+    source: np.ndarray
+    idx: ca.SX
+    vals: ca.SX
+
+    @property
+    def data(self) -> np.ndarray:
+        return np.ascontiguousarray(self.source, dtype=float).reshape(-1)
+
+
+@contextlib.contextmanager
+def gather_tables() -> Iterator[list[Gathered]]:
+    """Record the lookups of N >= ``LEAN_DIM`` tables (module docstring) into the yielded
+    list instead of embedding the tables."""
+    sink: list[Gathered] = []
+    token = _SINK.set(sink)
+    try:
+        yield sink
+    finally:
+        _SINK.reset(token)
 
 
 def _first_argmax(w: list) -> ca.SX:
@@ -121,6 +164,35 @@ class _NdTable:
             lv = [_pick(iq, [col[b + c] for b in range(self.nq - 3)]) for c in range(4)]
             out.append([_dot(lv, w) for w in weights])
         return out
+
+
+class _GatherTable:
+    """The lookups of one table recorded for the lean export (:func:`gather_tables`)."""
+
+    def __init__(self, F: np.ndarray, nmax: int, name: str, sink: list):
+        self.nf, self.nnode, self.nq = F.shape
+        self.nmax, self.name, self.F, self.sink = nmax, name, F, sink
+
+    def level_rows(self, face, starts: list, iq, weights: list) -> list:
+        d1 = len(starts)
+        vals = ca.SX.sym(f"{self.name}_{len(self.sink)}", 4 ** (d1 + 1))
+        idx, out = [], []
+        for k, offs in enumerate(np.ndindex(*(4,) * d1)):
+            flat = face
+            for t in range(d1):
+                flat = flat * self.nmax + (starts[t] + float(offs[t]))
+            base = flat * self.nq + iq
+            idx += [base + float(c) for c in range(4)]
+            out.append([_dot([vals[4 * k + c] for c in range(4)], w) for w in weights])
+        self.sink.append(Gathered(self.name, self.F, ca.vertcat(*idx), vals))
+        return out
+
+
+def _table_of(F: np.ndarray, nmax: int, name: str, dim: int) -> _NdTable | _GatherTable:
+    sink = _SINK.get()
+    if sink is not None and dim >= LEAN_DIM:
+        return _GatherTable(F, nmax, name, sink)
+    return _NdTable(F, nmax, name)
 
 
 def _contract(rows: list, W: list, dW: list | None):
@@ -203,7 +275,7 @@ def nd_spatial_sample(fld, x, tag: str) -> SimpleNamespace:
         W.append(ws)
         dW.append(dws)
     s, ds_dq = _qmap1(q, 0.0, delta, float(fld.kappa1))
-    t1 = _NdTable(fld.F1, nmax, f"{tag}_v1n")
+    t1 = _table_of(fld.F1, nmax, f"{tag}_v1n", n)
     nq = t1.nq
     us = s * (nq - 1)
     iq = _level_start(us, nq)
@@ -224,7 +296,7 @@ def nd_spatial_sample(fld, x, tag: str) -> SimpleNamespace:
     big = gn > 1e-12
     gsafe = ca.if_else(big, gn, 1.0)
     Qn = ca.if_else(big, -ca.vertcat(*grad) / gsafe, e)
-    t2 = _NdTable(fld.F2, nmax, f"{tag}_v2n")
+    t2 = _table_of(fld.F2, nmax, f"{tag}_v2n", n)
     s2 = _qmap1(q, dd, delta, float(fld.kappa2))[0]
     nq2 = t2.nq
     us2 = s2 * (nq2 - 1)

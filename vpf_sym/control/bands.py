@@ -17,13 +17,13 @@ boxes and ellipsoids in 3-D and N-D field spaces: ``"harmonic"`` (the default, M
 ``"distance"`` builds :class:`~vpf_sym.control.fields.OffsetBandField` (``Q_n = e_n``, linear
 ramps: not harmonic, no build cost). Both use the same ``Gamma`` (the box inflated by
 ``ROUNDING * delta``, or the ellipsoid), so clearances, bands and the certifier's geometry do
-not depend on the choice. N = 4, 5 boxes and N = 4, 5, 6 ellipsoids get the BEM fields of
+not depend on the choice. N = 4, 5, 6 boxes and ellipsoids get the BEM fields of
 :mod:`~vpf_sym.control._spatial_nd` (tabulated on a folded orthant chart; the N = 5, 6 tables
 are filled from a sparse grid of BEM evaluations, :mod:`~vpf_sym.control._sparse_table`).
 Build times on the loaded 2-core test machine: N = 4 ~1-2 min, N = 5 ellipsoid ~0.5-2 min,
 N = 5 box ~1-2 min (mirror-symmetric BEM, :mod:`~vpf_sym.control._nd_mesh`), N = 6 ellipsoid
-~3 min. 6-D boxes: the mirror-symmetric build exists but has not passed its end-slope check
-(``_nd_mesh.MIRROR_DEFAULT[6] = False``), so they fall back. A box whose mesh exceeds the
+~0.5-3 min, N = 6 box ~2-3 min (mirror-symmetric BEM, ``_nd_mesh.MIRROR_DEFAULT``; the ur5
+joint-space box of sides 0.4, band 0.3). A box whose mesh exceeds the
 budget (``_nd_mesh.within_budget``: a band narrow for the box) and N > 6
 (``_spatial_nd.MAX_DIM``) boxes and ellipsoids have no harmonic
 field: with ``"harmonic"`` they fall back to the distance-based field with a
@@ -31,15 +31,19 @@ field: with ``"harmonic"`` they fall back to the distance-based field with a
 fallback keeps what the steering law and its stopping argument need, ``Q_n = e_n`` on Gamma
 exactly and magnitudes that go continuously from 1 to 0 across the band, and its ``repr``
 says it is not harmonic). 2-D fields and balls (any N) are harmonic for either value,
-and share one cache entry.
+and share one cache entry. Fields built by BEM are also kept on disk across processes
+(:mod:`~vpf_sym.control._field_cache`: ``~/.cache/vpf_sym/fields``, ``$VPF_CACHE_DIR``,
+``VPF_CACHE_DIR=off`` disables it; ``vpf cache info|clear``).
 """
 
 from __future__ import annotations
 
+import time
 import warnings
 
 import numpy as np
 
+from vpf_sym.control import _field_cache
 from vpf_sym.control._curve2d import ArcLineCurve, EllipseCurve
 from vpf_sym.control._planar import build_planar_field
 from vpf_sym.control._spatial import build_spatial_field
@@ -62,15 +66,16 @@ FILLET = 2.0  # reentrant-corner fillet radius / delta (> 1: chart covers the ba
 
 FIELD_KINDS = ("harmonic", "distance")  # values of the scenario key [steering] fields
 
-NO_HARMONIC_ND = (f"harmonic fields of N > {ND_MAX_DIM} boxes/ellipsoids, of 6-D boxes, or "
-                  f"of boxes needing > {ND_MAX_PATCHES} BEM patches per surface (a band "
-                  "narrow for the box) are not built: distance-based")
+NO_HARMONIC_ND = (f"harmonic fields of N > {ND_MAX_DIM} boxes/ellipsoids, or of boxes needing "
+                  f"more BEM patches per surface than the budget ({ND_MAX_PATCHES}; mirrored "
+                  "5-D/6-D boxes: _nd_mesh.MIRROR_MAX_PATCHES; a band narrow for the box) "
+                  "are not built: distance-based")
 
 FIELD_CACHE: dict[tuple, BandField] = {}
 
 
 class FieldFallbackWarning(UserWarning):
-    """Harmonic fields were asked for where none are built (N > 6, 6-D boxes, or meshes over
+    """Harmonic fields were asked for where none are built (N > 6, or meshes over
     budget)."""
 
 
@@ -141,7 +146,11 @@ def band_field(obstacle, dim: int, fields: str = "harmonic") -> BandField:
         return hit
     region = band_region(obstacle, dim)
     delta, dd = band_params(obstacle)
-    fld = _build(region, delta, dd, key, key[-1])
+    fld = _field_cache.load(key)  # disk cache ($VPF_CACHE_DIR, _field_cache): BEM builds only
+    if fld is None:
+        t0 = time.perf_counter()
+        fld = _build(region, delta, dd, key, key[-1])
+        _field_cache.store(key, fld, time.perf_counter() - t0)
     FIELD_CACHE[key] = fld
     return fld
 

@@ -20,8 +20,10 @@ Supported: modes ``free``, ``spf``, ``vpf``, ``blind``; balls in any dimension (
 fields), N-D boxes and ellipsoids (offset fields), with the N-D LAC (projected or skew); 2-D
 boxes, polygons and ellipses (BEM tables); 3-D harmonic boxes and ellipsoids (the tabulated
 BEM fields of :mod:`~vpf_sym.control._spatial`, twinned by :mod:`~vpf_sym.control._sx_spatial`);
-4-D harmonic boxes and ellipsoids (the folded orthant tables of
-:mod:`~vpf_sym.control._spatial_nd`, twinned by :mod:`~vpf_sym.control._sx_spatial_nd`). The
+4-D, 5-D and 6-D harmonic boxes and ellipsoids (the folded orthant tables of
+:mod:`~vpf_sym.control._spatial_nd`, twinned by :mod:`~vpf_sym.control._sx_spatial_nd`; the
+C export of N >= 5 tables reads them from a data file, :mod:`~vpf_sym.control._lean_export`,
+instead of embedding 10^5 - 10^6 constants). The
 ellipse/ellipsoid nearest point is the numeric code's Newton solve unrolled for its full
 iteration budget (the same stopping rule freezes it).
 Gains with ``alpha1_eps`` (the pointwise ``alpha_1'(q, dq)`` of MATH.md §4,
@@ -39,8 +41,6 @@ the numeric nearest-point solve).
 
 from __future__ import annotations
 
-import json
-from dataclasses import replace
 from pathlib import Path
 
 import casadi as ca
@@ -60,7 +60,7 @@ from vpf_sym.control._sx_fields import (
 )
 from vpf_sym.control._sx_spatial import spatial_sample
 from vpf_sym.control._sx_spatial_nd import nd_spatial_sample
-from vpf_sym.control.controller import Controller, build_controller
+from vpf_sym.control.controller import Controller
 from vpf_sym.control.fields import OffsetBandField, RadialBandField
 from vpf_sym.control.steering import ObstacleSteering
 
@@ -203,6 +203,13 @@ def build_symbolic_controller(ctrl: Controller) -> ca.Function:
     Raises:
         SymbolicUnsupportedError: a part of the controller has no CasADi twin (named).
     """
+    q, dq, u = _controller_expr(ctrl)
+    return ca.Function(FUNCTION_NAME, [q, dq], [u], ["q", "dq"], ["u"])
+
+
+def _controller_expr(ctrl: Controller) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """Symbols ``q``, ``dq`` and the SX expression of ``u`` (free of other symbols except
+    the gathered table values inside ``_sx_spatial_nd.gather_tables``)."""
     if not isinstance(ctrl, Controller) or ctrl.mode not in ("free", "spf", "vpf", "blind"):
         raise SymbolicUnsupportedError(
             f"control method '{getattr(ctrl, 'mode', type(ctrl).__name__)}' has no CasADi twin "
@@ -213,7 +220,7 @@ def build_symbolic_controller(ctrl: Controller) -> ca.Function:
         or any(is_pointwise(s.gains) for s in ctrl.steering)
     sym = ctrl.robot.symbolic(ctrl.frame) if need_sym else None  # type: ignore[attr-defined]
     u = pd_sx(ctrl, q, dq, sym) + local_force(ctrl, q, dq, sym)
-    return ca.Function(FUNCTION_NAME, [q, dq], [u], ["q", "dq"], ["u"])
+    return q, dq, u
 
 
 def local_force(ctrl: Controller, q, dq, sym=None) -> ca.SX:
@@ -240,19 +247,10 @@ def local_force(ctrl: Controller, q, dq, sym=None) -> ca.SX:
     return ca.mtimes(J.T, F)
 
 
-def _signature(n: int) -> str:
-    return (f"int {C_PREFIX}{FUNCTION_NAME}(const casadi_real** arg, casadi_real** res, "
-            f"casadi_int* iw, casadi_real* w, int mem)")
-
-
 def _scalar_gains(gains: dict) -> dict[str, float]:
     """The numeric entries of a gains dict as floats (policies may record strings too)."""
     return {k: float(v) for k, v in gains.items()
             if isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool)}
-
-
-def _json_gains(gains: dict) -> dict:
-    return {o: _scalar_gains(g) for o, g in gains.items()}
 
 
 def export_controller(scenario_or_ctrl, out_dir, *, gains: str | None = None,
@@ -267,97 +265,15 @@ def export_controller(scenario_or_ctrl, out_dir, *, gains: str | None = None,
             ``"certified"`` (gains of :func:`vpf_sym.certify.certify`).
         name: scenario name recorded in the metadata (default: the scenario's).
 
-    Writes ``vpf_controller.c``, ``vpf_controller.h``, ``controller.json``, ``README.md``.
+    Writes ``vpf_controller.c``, ``vpf_controller.h``, ``controller.json``, ``README.md``;
+    with N >= 5 table fields also ``vpf_controller_tables.bin``, the tables as data, which
+    the C code loads with ``int vpf_init(const char* path)`` (0 = loaded; before that
+    ``vpf_u`` returns 1; :mod:`~vpf_sym.control._lean_export`).
 
     Raises:
         SymbolicUnsupportedError: the controller has no CasADi twin; ScenarioError and others
             from loading and building the scenario.
     """
-    scenario = None
-    if isinstance(scenario_or_ctrl, Controller):
-        ctrl = scenario_or_ctrl
-    else:
-        scenario = _scenario(scenario_or_ctrl, gains)
-        from vpf_sym.scenario.check import check_scenario
+    from vpf_sym.control._export import export
 
-        ctrl = build_controller(scenario, check_scenario(scenario))
-    f = build_symbolic_controller(ctrl)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    cg = ca.CodeGenerator("vpf_controller.c", {"with_header": True, "prefix": C_PREFIX})
-    args = [ca.SX.sym("q", f.size1_in(0)), ca.SX.sym("dq", f.size1_in(1))]
-    cg.add(ca.Function(f"{C_PREFIX}{FUNCTION_NAME}", args, f.call(args), ["q", "dq"], ["u"]))
-    cg.generate(str(out) + "/")
-    n = int(ctrl.robot.nq)  # type: ignore[attr-defined]
-    meta = {
-        "scenario": name or (scenario.name if scenario is not None else None),
-        "robot": getattr(ctrl.robot, "name", None),
-        "mode": ctrl.mode,
-        "space": ctrl.space,
-        "field_dim": ctrl.dim,
-        "frame": None if ctrl.space == "joint" else (
-            ctrl.frame or getattr(ctrl.robot, "ee_frame", None)),
-        "nq": n,
-        "gains_policy": gains if gains is not None else (
-            str(scenario.steering.gains) if scenario is not None else "controller"),
-        "gains": _json_gains(ctrl.gains),
-        "alpha1_law": {o: "pointwise" if is_pointwise(g) else "uniform"
-                       for o, g in ctrl.gains.items()},
-        "pd": {"kp": list(map(float, ctrl.pd.kp)), "kd": list(map(float, ctrl.pd.kd)),
-               "target": list(map(float, ctrl.pd.target)),
-               "gravity_compensation": ctrl.pd.robot is not None},
-        "function": {"name": f"{C_PREFIX}{FUNCTION_NAME}", "inputs": {"q": n, "dq": n},
-                     "outputs": {"u": n}, "c_signature": _signature(n)},
-        "files": ["vpf_controller.c", "vpf_controller.h"],
-        "casadi": str(getattr(ca, "__version__", "unknown")),
-    }
-    (out / "controller.json").write_text(json.dumps(meta, indent=2) + "\n")
-    (out / "README.md").write_text(_readme(meta))
-    return out / "vpf_controller.c"
-
-
-def _scenario(source, gains: str | None):
-    from vpf_sym.exceptions import InputError
-    from vpf_sym.scenario import load_scenario
-
-    scenario = source if hasattr(source, "steering") else load_scenario(source, check=False)
-    if gains is None:
-        return scenario
-    if gains not in ("default", "certified"):
-        raise InputError(f"gains must be 'default' or 'certified', got '{gains}'")
-    return replace(scenario, steering=replace(scenario.steering, gains=gains))
-
-
-def _readme(meta: dict) -> str:
-    n = meta["nq"]
-    lines = [
-        f"# vpf_sym controller: {meta['scenario']}",
-        "",
-        f"CasADi {meta['casadi']} C code of `u(q, dq)` (mode `{meta['mode']}`, {meta['space']} "
-        f"space, {meta['field_dim']}-D field, nq = {n}). Library code, no `main`.",
-        "",
-        "```c",
-        '#include "vpf_controller.h"',
-        f"/* arg = {{q[{n}], dq[{n}]}}, res = {{u[{n}]}}; returns 0 on success */",
-        meta["function"]["c_signature"] + ";",
-        "```",
-        "",
-        f"Call with `arg = {{q, dq}}`, `res = {{u}}` (arrays of {n} doubles), work arrays sized",
-        f"by `{C_PREFIX}u_work(&sz_arg, &sz_res, &sz_iw, &sz_w)`.",
-        "Build: `gcc -O2 -shared -fPIC vpf_controller.c -o libvpf_controller.so -lm`.",
-        "",
-        f"Gains (`{meta['gains_policy']}`), per obstacle:",
-        "",
-        "```json",
-        json.dumps(meta["gains"], indent=2),
-        "```",
-        "",
-    ]
-    pw = [o for o, law in meta["alpha1_law"].items() if law == "pointwise"]
-    if pw:
-        lines += [f"Pointwise obstacles ({', '.join(pw)}): `alpha1` is the cap, "
-                  "`alpha1' = min(alpha1, (-phi_n)_+ / m_Q + alpha1_eps)` from the PD drift at "
-                  "the state (MATH.md §4), and the `c_qdot` brake acts on inward normal speed "
-                  "only.", ""]
-    lines += ["PD: " + json.dumps(meta["pd"]), ""]
-    return "\n".join(lines)
+    return export(scenario_or_ctrl, out_dir, gains=gains, name=name)

@@ -83,6 +83,10 @@ def _stand_in(region, rho, q0, q1, v0):
     return fn
 
 
+def _no_build(*args, **kwargs):
+    raise AssertionError("a 6-D box BEM build started in a test: use the stand-in field")
+
+
 @pytest.fixture(scope="module")
 def scene():
     sc = scenario_from_dict(SCENE)
@@ -104,7 +108,9 @@ def scene():
     bands.FIELD_CACHE[key] = S.NdSpatialBandField(region, delta, dd, rho, ch, F1, F2, kappa,
                                                   kappa + dd, None, None, key=key)
     try:
-        ctrl = build_controller(sc, robot)
+        with pytest.MonkeyPatch.context() as mp:  # the stand-in, never a (minutes) 6-D build
+            mp.setattr(bands, "build_nd_field", _no_build)
+            ctrl = build_controller(sc, robot)
     finally:
         bands.clear_cache()
     return sc, robot, ctrl

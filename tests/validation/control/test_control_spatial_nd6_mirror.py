@@ -1,8 +1,11 @@
 """6-D boxes: the mirror-solve meshes of :mod:`vpf_sym.control._nd_mesh` and the fallback rule.
 
-A full 6-D harmonic box build (two mirror solves and ~10,000 image-summed BEM evaluations) is
-beyond the test budget; it runs in ``benchmarks/bench_control.py --nd 6`` (accuracy against a
-direct evaluation) and ``--nd6-loop`` (controller checks and the ur5 closed loop). The mirror
+A full 6-D harmonic box build (two mirror solves and ~31,000 image-summed BEM evaluations,
+~3 min) is beyond the test budget; it runs in ``benchmarks/bench_control.py --nd 6`` (accuracy
+against a direct evaluation) and ``--nd6-loop`` (controller checks and the ur5 closed loop).
+6-D boxes are harmonic by default (``_nd_mesh.MIRROR_DEFAULT[6]``), so every test that puts
+one in a controller must choose explicitly: ``fields = "distance"`` or a stand-in field in the
+cache (``test_control_spatial_nd6.py`` makes a build there fail loudly). The mirror
 solve itself is tested against the full solve and exact answers in ``tests/unit/bem`` and
 ``tests/validation/bem``. Here: what bands.py decides and what meshes the build gets.
 """
@@ -25,15 +28,14 @@ MAP_TOL = 1e-12  # exact map: nodes on their level to rounding
 
 
 def test_ur5_box_is_mirrored_with_192_orthant_patches_per_surface():
-    """The mesh the build would use; bands.py builds it only with MIRROR_DEFAULT[6]."""
+    """The mesh the build uses; bands.py builds it by default (MIRROR_DEFAULT[6])."""
     reg = Box(LOWER, UPPER, name="box6")
     assert M.mirrored(reg) and M.mirrored(Box(LOWER[:5], UPPER[:5]))
     assert not M.mirrored(Box(LOWER[:4], UPPER[:4]))  # 4-D: the aligned full mesh
     counts = M.mirror_counts(np.array(LOWER), np.array(UPPER), RHO, DELTA)
     assert np.all(counts == 4)  # (0.2 + 0.33 pi/4) / (0.8 x 0.3) = 1.9 -> 2 per orthant axis
     assert M.patch_count(reg, DELTA, RHO) == 6 * 2**5 <= M.MIRROR_MAX_PATCHES[6]
-    # not built by default yet (see _nd_mesh.MIRROR_DEFAULT): bands.py keeps the fallback
-    assert M.within_budget(reg, DELTA, RHO) == M.MIRROR_DEFAULT[6]
+    assert M.MIRROR_DEFAULT[6] and M.within_budget(reg, DELTA, RHO)  # harmonic by default
 
 
 def test_mirror_cells_are_orthant_patches_on_their_levels():
@@ -107,3 +109,23 @@ def test_sparse_table_repair_replaces_only_max_principle_violations():
     untouched = np.ones(F.shape[:2], bool)
     untouched[0, [j1, j2, j3]] = False
     assert np.array_equal(broken[untouched], F[untouched])
+
+
+def test_v2n_style_tables_skip_the_repair():
+    """``_table(..., repair=False)`` (V2n in build_nd_field: magnitude only) keeps the
+    combination as it is: a field rising off its first level breaks the decrease rule at
+    every column, which the default repairs (BEM points spent) and repair=False does not."""
+    from vpf_sym.control import _spatial_nd as S
+    from vpf_sym.control._spatial import _qlevels
+
+    reg = Box(LOWER[:5], UPPER[:5], name="box5")  # 5-D, sparse level 2: a cheap table
+    ch, _, kappa = S._chart_and_maps(reg, DELTA, RHO)
+    levels = _qlevels(S.NQ2, 0.4 * DELTA, DELTA, kappa)
+    rising = _Exact(lambda x: 0.5 + (reg.closest(x)[0] - RHO) / DELTA)  # 1 at q = delta / 2
+    kept: dict = {}
+    F = S._table(rising, ch, levels, 1.0, 2, kept, repair=False)
+    fixed: dict = {}
+    G = S._table(rising, ch, levels, 1.0, 2, fixed)
+    assert kept.get("repaired", 0) == 0 and fixed["repaired"] > 0
+    assert fixed["bem_points"] > kept["bem_points"]
+    assert np.array_equal(F[..., [0, -1]], G[..., [0, -1]])  # the exact end levels

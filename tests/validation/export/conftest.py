@@ -7,16 +7,20 @@ import subprocess
 import numpy as np
 import pytest
 
+from vpf_sym.control._lean_export import DATA_FILE
 from vpf_sym.control.symbolic import export_controller
 
 CC = shutil.which("gcc")
 
 
 class CController:
-    """ctypes wrapper of an exported ``vpf_u`` (double, long long casadi_int)."""
+    """ctypes wrapper of an exported ``vpf_u`` (double, long long casadi_int); ``tables``:
+    the data file of a lean export, loaded by its ``vpf_init`` (must return 0)."""
 
-    def __init__(self, so, n: int):
+    def __init__(self, so, n: int, tables=None):
         self.lib = ctypes.CDLL(str(so))
+        if tables is not None:
+            assert self.lib.vpf_init(str(tables).encode()) == 0, f"vpf_init({tables})"
         ll = ctypes.c_longlong
         sz = [ll(), ll(), ll(), ll()]
         assert self.lib.vpf_u_work(*[ctypes.byref(s) for s in sz]) == 0
@@ -37,9 +41,17 @@ class CController:
 
 
 @pytest.fixture
+def c_controller():
+    """The :class:`CController` class (``(so, n, tables=None)``), for tests that compile
+    themselves."""
+    return CController
+
+
+@pytest.fixture
 def compiled():
     """``compiled(ctrl, out_dir) -> CController``: export ``ctrl``'s C code to ``out_dir``,
-    build it with the system C compiler (``-O2 -shared -fPIC``) and load it."""
+    build it with the system C compiler (``-O2 -shared -fPIC``) and load it (and its table
+    data file, for a lean N >= 5 export)."""
     if CC is None:
         pytest.skip("no system C compiler (gcc)")
 
@@ -48,7 +60,8 @@ def compiled():
         so = out / "libvpf_controller.so"
         subprocess.run([CC, "-O2", "-shared", "-fPIC", str(c_file), "-o", str(so), "-lm"],
                        check=True, capture_output=True)
-        return CController(so, ctrl.robot.nq)
+        tables = out / DATA_FILE
+        return CController(so, ctrl.robot.nq, tables if tables.is_file() else None)
 
     return build
 

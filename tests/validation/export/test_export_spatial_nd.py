@@ -20,6 +20,7 @@ import pytest
 
 from vpf_sym.cli import main
 from vpf_sym.control import _spatial_nd, bands, build_controller
+from vpf_sym.control._lean_export import DATA_FILE
 from vpf_sym.control._sx_spatial_nd import nd_spatial_sample
 from vpf_sym.control.fields import C_V1N
 from vpf_sym.control.obstacles import Box
@@ -143,6 +144,7 @@ def test_export_cli_compiles_and_matches_python(tmp_path, compiled, scene, capsy
     out = capsys.readouterr()
     assert "vpf_controller.c" in out.out and out.err == ""
     assert (tmp_path / "cli" / "vpf_controller.c").stat().st_size > 0
+    assert not (tmp_path / "cli" / DATA_FILE).exists()  # N = 4: tables embedded in the C
     sx = build_symbolic_controller(ctrl)
     cfun = compiled(ctrl, tmp_path / "c")
     qs, dqs = band_states(steer, np.random.default_rng(7), N_STATES, N_INSIDE)

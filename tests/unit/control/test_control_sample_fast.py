@@ -1,0 +1,195 @@
+"""The compiled one-point sample of the N-D orthant table fields (``_jit_orthant.sample1``)
+against the Python path it replaces (``NdSpatialBandField._sample1``) and the batch path.
+
+Fields: 5-D box and ellipsoid, 6-D box and ellipsoid on the production charts
+(``_spatial_nd._chart_and_maps``, ``NQ`` / ``NQ2`` graded levels), tables filled from a
+function of the chart coordinates and the level that no cubic reproduces, plus noise (``C`` / 1
+on the first level, 0 on the last): every stencil choice, slot derivative and table entry
+matters. The two paths read the same table, so where the values come from does not matter. Each
+field with no LAC, a projected-goal LAC and a skew LAC. Points: random band points, points on
+orthant folds (coordinates exactly on the centre planes, both signs), box corners (every
+tangent coordinate on the arc piece, face ties), level ends (Gamma, Gamma_delta_d, Gamma_delta
+exactly, beyond the band), box coordinates exactly on the break between the flat and the arc
+piece, and points inside the obstacle.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vpf_sym.control import _orthant_chart as O
+from vpf_sym.control import _spatial_nd as S
+from vpf_sym.control._ellipsoid import ellipsoid_nearest1
+from vpf_sym.control.fields import C_V1N, NdLac
+from vpf_sym.control.obstacles import Box, Ellipsoid
+
+# Same formulas in the same order except the summation order of the tensor contraction
+# (4^N <= 4096 products of table entries ~C with Lagrange weights <= ~1.3, derivative rows
+# <= ~(nq - 1) / h ~ 30): a few 1e-16 relative to the sum of |terms|, which the noisy tables
+# here make ~10^3 |grad V1n| at some fold points (2.2e-13 seen on Q_n, Q_t there; 3e-14 on
+# smooth tables)
+FAST_TOL = 5e-13
+# The batch path (_interp: np.einsum per axis) is a separate implementation of the same
+# interpolant: same bound with its own summation order.
+BATCH_TOL = 1e-12
+DELTA, INNER = 0.3, 0.12
+FIELDS = {
+    "box5": Box((-0.15,) * 5, (0.15, 0.2, 0.1, 0.15, 0.25), name="box5"),
+    "ellipsoid5": Ellipsoid((0.1, 0.0, -0.1, 0.2, 0.0), (0.5, 0.4, 0.45, 0.35, 0.3), name="e5"),
+    "box6": Box((0.8, -1.2, 0.8, -1.7, -1.7, -0.2), (1.2, -0.8, 1.2, -1.3, -1.3, 0.2),
+                name="box6"),
+    "ellipsoid6": Ellipsoid((0.0,) * 6, (0.5, 0.4, 0.45, 0.35, 0.3, 0.4), name="e6"),
+}
+
+
+def _table(ch, levels, top: float, rng) -> np.ndarray:
+    """(N, nmax^(N-1), nq): ``top (1 - t) + 0.1 sin(pi t) sum_j p_j cos(3 u_j)`` at the chart
+    nodes ``u`` of each face and level ``t = k / (nq - 1)``, plus 1 % noise on the interior
+    levels (not a cubic in any coordinate: a wrong stencil or entry shows; ends exact, zero
+    padding)."""
+    n, nq = ch.dim, len(levels)
+    nmax = int(ch.sizes.max())
+    t = np.linspace(0.0, 1.0, nq)
+    out = np.zeros((n, nmax ** (n - 1), nq))
+    p = np.array([1.0, 2.0, -1.0, 0.5, 1.5, 0.7])
+    for i in range(n):
+        cols = [j for j in range(n) if j != i]
+        blk = out[i].reshape((nmax,) * (n - 1) + (nq,))
+        grids = np.meshgrid(*[ch.nodes(j) - ch.nodes(j)[0] for j in cols], indexing="ij")
+        bump = sum(p[k] * np.cos(3.0 * g) for k, g in enumerate(grids))
+        sub = tuple(slice(0, int(ch.sizes[j])) for j in cols)
+        noise = 0.01 * top * rng.uniform(-1.0, 1.0, bump.shape + (nq,))
+        noise[..., [0, -1]] = 0.0
+        blk[sub] = top * (1.0 - t) + 0.1 * top * np.sin(np.pi * t) * bump[..., None] + noise
+    return out
+
+
+def _field(name: str) -> S.NdSpatialBandField:
+    reg = FIELDS[name]
+    rho = 0.1 * DELTA if isinstance(reg, Box) else 0.0
+    ch, _, kappa = S._chart_and_maps(reg, DELTA, rho)
+    kappa += S.GRADING * DELTA
+    rng = np.random.default_rng(3)
+    F1 = _table(ch, S._qlevels(S.NQ, 0.0, DELTA, kappa), C_V1N, rng)
+    F2 = _table(ch, S._qlevels(S.NQ2, INNER, DELTA, kappa + INNER), 1.0, rng)
+    return S.NdSpatialBandField(reg, DELTA, INNER, rho, ch, F1, F2, kappa, kappa + INNER,
+                                None, None)
+
+
+def _lac(fld, kind: str, rng) -> NdLac | None:
+    if kind == "none":
+        return None
+    n, c = fld.dim, fld.chart.c
+    d = rng.normal(size=(48, n))
+    pts = c + d / np.linalg.norm(d, axis=1)[:, None] * 0.6
+    labels = (rng.uniform(size=48) < 0.5).astype(float)
+    if kind == "skew":
+        a = rng.normal(size=(n, n))
+        return NdLac(pts[0], None, "skew", pts, labels, 0.2, 0.05, skew=a - a.T)
+    return NdLac(pts[0], None, "projected", pts, labels, 0.2, 0.05, g=d[0] / np.linalg.norm(d[0]))
+
+
+def _levels(fld, qs: np.ndarray, rng) -> np.ndarray:
+    """Points at band coordinates ``qs`` on random rays from the centre (bisection)."""
+    c = fld.chart.c
+    d = rng.normal(size=(len(qs), fld.dim))
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    lo, hi = np.zeros(len(qs)), np.full(len(qs), 4.0)
+    for _ in range(70):
+        mid = 0.5 * (lo + hi)
+        up = fld.region.signed_distance(c + mid[:, None] * d) - fld.rho > qs
+        hi, lo = np.where(up, mid, hi), np.where(up, lo, mid)
+    return c + (0.5 * (lo + hi))[:, None] * d
+
+
+def _points(fld, rng) -> dict[str, np.ndarray]:
+    n, c = fld.dim, fld.chart.c
+    band = _levels(fld, rng.uniform(0.0, DELTA, 120), rng)
+    folds = _levels(fld, rng.uniform(0.05, 0.95, 40) * DELTA, rng)
+    for k, p in enumerate(folds):  # some coordinates exactly on the centre planes
+        idx = rng.permutation(n)[: 1 + k % (n - 1)]
+        p[idx] = c[idx]
+    ends = _levels(fld, np.repeat([0.0, INNER, DELTA, 1.2 * DELTA], 10), rng)
+    inside = _levels(fld, rng.uniform(-0.4, -0.01, 20) * DELTA, rng)
+    pts = {"band": band, "folds": folds, "ends": ends, "inside": inside,
+           "centre": c[None] + np.concatenate([1e-9 * np.eye(n), -1e-7 * np.eye(n)])}
+    if fld.chart.kind == "box":  # corners: every tangent coordinate on the arc piece
+        sgn = rng.choice([-1.0, 1.0], size=(30, n))
+        r = fld.rho + rng.uniform(0.0, 1.1, 30)[:, None] * DELTA
+        half = fld.chart.hi - c
+        diag = (1.0 + 0.2 * rng.uniform(size=(30, n)) * (np.arange(30) % 2)[:, None])
+        diag /= np.linalg.norm(diag, axis=1)[:, None]  # even rows: exact face ties
+        pts["corners"] = c + sgn * (half + r * diag)
+        brk = _levels(fld, rng.uniform(0.05, 0.95, 40) * DELTA, rng)
+        for k, p in enumerate(brk):  # coordinates exactly on the flat/arc piece break
+            idx = rng.permutation(n)[: 1 + k % 2]
+            p[idx] = np.where(p[idx] > c[idx], fld.chart.hi[idx], fld.chart.lo[idx])
+        pts["piece breaks"] = brk
+    return pts
+
+
+def _rel(a, b) -> float:
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return float(np.max(np.abs(a - b)) / max(1.0, float(np.max(np.abs(b)))))
+
+
+@pytest.fixture(scope="module", params=sorted(FIELDS))
+def field(request):
+    return _field(request.param)
+
+
+@pytest.mark.parametrize("lac", ["none", "projected", "skew"])
+def test_compiled_sample_equals_python_path(field, lac):
+    rng = np.random.default_rng(11)
+    fld = field.with_lac(_lac(field, lac, rng)) if lac != "none" else field
+    names = ("q", "Qn", "V2n", "V2t", "Qt", "chi_T", "eta")
+    for kind, xs in _points(fld, rng).items():
+        for x in xs:
+            fast = O.sample1_compiled(fld, x[None])
+            assert fast is not None, "numba kernel unavailable"
+            ref = fld._sample1(x[None])
+            for nm, a, b in zip(names, fast, ref, strict=True):
+                if b is None:
+                    assert a is None, f"{nm} at {kind} {x}"
+                    continue
+                assert np.shape(a) == np.shape(b), f"{nm} shape at {kind}"
+                err = _rel(a, b)
+                assert err <= FAST_TOL, f"{nm} at {kind} point {x}: {a} vs {b} ({err:.2e})"
+
+
+def test_sample_uses_the_kernel_and_the_switch_restores_python(field, monkeypatch):
+    """``sample`` of one point is the kernel's result; ``VPF_SYM_JIT=0`` gives the Python
+    path bit for bit; the batch path agrees with both."""
+    rng = np.random.default_rng(5)
+    xs = _levels(field, rng.uniform(0.02, 0.98, 30) * DELTA, rng)
+    fast = [field.sample(x[None]) for x in xs]
+    for x, f in zip(xs, fast, strict=True):
+        k = O.sample1_compiled(field, x[None])
+        assert np.array_equal(f.Qn, k.Qn) and np.array_equal(f.q, k.q)
+    monkeypatch.setenv(O.JIT_ENV, "0")
+    assert O.sample1_compiled(field, xs[:1]) is None
+    for x, f in zip(xs, fast, strict=True):
+        py, ref = field.sample(x[None]), field._sample1(x[None])
+        assert np.array_equal(py.Qn, ref.Qn) and np.array_equal(py.V2n, ref.V2n)
+        assert _rel(f.Qn, py.Qn) <= FAST_TOL
+    batch = field.sample(xs)
+    for k, f in enumerate(fast):
+        for nm in ("q", "Qn", "V2n", "V2t"):
+            assert _rel(getattr(f, nm)[0], getattr(batch, nm)[k]) <= BATCH_TOL, nm
+
+
+@pytest.mark.parametrize("name", ["ellipsoid5", "ellipsoid6"])
+def test_exact_centre_is_finite(name):
+    """At an ellipsoid's exact centre the chart gradient underflows (the Python path divides
+    by ``w_i^2 = 0``); the kernel returns ``Q_n = +-e_n`` of the nearest-point solve (the
+    sign of the level slope of the table there), finite."""
+    fld = _field(name)
+    c = fld.chart.c
+    with pytest.raises(ZeroDivisionError):
+        fld._sample1(c[None])
+    smp = O.sample1_compiled(fld, c[None])
+    q, e = ellipsoid_nearest1([0.0] * fld.dim, list(fld.region.semi_axes))
+    assert np.all(np.isfinite(smp.Qn))
+    assert abs(abs(float(smp.Qn[0] @ np.asarray(e))) - 1.0) <= FAST_TOL  # Q_n = +-e_n
+    assert abs(smp.q[0] - q) <= FAST_TOL

@@ -1,0 +1,351 @@
+"""Compiled (numba) single-point sample of the N-D folded orthant table fields (private).
+
+The same arithmetic as ``NdSpatialBandField._sample1`` of :mod:`~vpf_sym.control._spatial_nd`
+(the control loop's one-point path), fused into one kernel with no Python objects per axis:
+
+* fold ``z = c + |x - c|``, orthant chart (boxes: ``y = min(z, hi)``, ``w = z - y``;
+  ellipsoids: ``w = (z - c) / S``), face ``i`` = first maximum of ``w``, chart coordinates
+  ``u_j`` and their two nonzero gradient entries per tangent axis;
+* ``q_n, e_n``: boxes outside from ``w``, inside from the nearest face of the unfolded point
+  (``Box._closest``); ellipsoids by the safeguarded Newton solve of
+  :func:`~vpf_sym.control._ellipsoid.ellipsoid_nearest1`;
+* per-slot 4-point Lagrange stencils inside one piece, the graded level map ``_qmap1`` and
+  the level stencil of :func:`~vpf_sym.control._orthant_chart.level_start1`;
+* the ``4^N`` block of ``F1`` contracted level axis first, then the slots last to first, into
+  the value, the ``N - 1`` slot derivatives and ``d/ds`` (the numeric path contracts slot 0
+  first: the two differ by the rounding of the summation order only, ~1e-16 relative);
+  ``F2`` (``V2n``) the same with value rows only;
+* ``grad V1n = F_s s' e + sum_t F_t (g_t sg)``, ``Q_n = -grad / |grad|`` (``e`` if
+  ``|grad| <= 1e-12``), ``V2n`` clipped to [0, 1] inside ``(delta_d, delta)``, ``V2t``;
+* the N-D LAC of ``_NdLacMixin._lac_eval``: ``Q_t`` (projected goal or skew) and the
+  kernel-smoothed partition ``chi_T`` at the foot point ``x - max(q, 0) Q_n``.
+
+Inputs are packed once per field by :func:`~vpf_sym.control._orthant_chart.packed_chart`:
+``fgeo`` = ``[L, rho, delta, delta_d, kappa1, kappa2, width, eps, C_V1N]`` then ``c, lo, hi,
+S, axes`` (N each) and ``breaks`` (3 N); ``igeo`` = ``[N, box, nmax, lac mode]`` then
+``cells`` (2 N). Output (3 N + 5,): ``q, V1n, V2n, V2t, chi_T, e_n (N), Q_n (N), Q_t (N)``.
+One deliberate difference: within ~1e-154 of an ellipsoid's centre (or of a box face inside
+Gamma) the chart gradient underflows (``w_i^2 = 0``); the Python path raises
+``ZeroDivisionError`` there, the kernel drops the chart gradient (``Q_n = e_n``), so the
+control stays finite deep inside the obstacle. The kernel allocates only small buffers (the
+contraction's four, ~34 KB at N = 6, ~0.4 us). Imported lazily (importing numba costs ~0.3 s;
+the first call compiles, ~6 s, then numba's disk cache).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+_NF = 9  # scalars at the head of fgeo
+
+
+@nb.njit(cache=True)
+def _weights(u, w, dw):
+    """``_grid._weights1``: 4-point Lagrange weights at nodes -1, 0, 1, 2 (in place)."""
+    u2 = u * u
+    u3 = u * u * u
+    w[0] = (-u3 + 3 * u2 - 2 * u) / 6
+    w[1] = (u3 - 2 * u2 - u + 2) / 2
+    w[2] = (-u3 + u2 + 2 * u) / 2
+    w[3] = (u3 - u) / 6
+    dw[0] = (-3 * u2 + 6 * u - 2) / 6
+    dw[1] = (3 * u2 - 4 * u - 1) / 2
+    dw[2] = (-3 * u2 + 2 * u + 2) / 2
+    dw[3] = (3 * u2 - 1) / 6
+
+
+@nb.njit(cache=True)
+def _qmap(q, q0, q1, kappa):
+    """``_spatial._qmap1``: graded level coordinate ``s`` and ``ds/dq``."""
+    q = min(max(q, q0), q1)
+    if not math.isfinite(kappa):
+        return (q - q0) / (q1 - q0), 1.0 / (q1 - q0)
+    lam = math.log1p((q1 - q0) / kappa)
+    return math.log1p((q - q0) / kappa) / lam, 1.0 / ((kappa + q - q0) * lam)
+
+
+@nb.njit(cache=True)
+def _level_start(us, nq):
+    """``_orthant_chart.level_start1`` (one-sided stencil on the second level interval)."""
+    k = math.floor(us)
+    return min(max(1 if k == 1 else k - 1, 0), nq - 4)
+
+
+@nb.njit(cache=True)
+def _ellipsoid(y, a, e):
+    """``_ellipsoid.ellipsoid_nearest1``: signed distance of ``c + y``; ``e_n`` into ``e``."""
+    n = len(y)
+    y = y.copy()
+    k = 0
+    for t in range(1, n):
+        if a[t] < a[k]:
+            k = t
+    amax, a2min = a[0], a[0] * a[0]
+    for t in range(1, n):
+        amax = max(amax, a[t])
+        a2min = min(a2min, a[t] * a[t])
+    if abs(y[k]) < 1e-12 * a[k]:
+        y[k] = (-1e-12 if y[k] < 0 else 1e-12) * a[k]
+    r2 = 0.0
+    for t in range(n):
+        r2 += (y[t] / a[t]) ** 2
+    inside = r2 < 1.0
+    ny = 0.0
+    for t in range(n):
+        ny += y[t] * y[t]
+    lo = -a[k] * a[k] + a[k] * abs(y[k]) if inside else 0.0
+    hi = 0.0 if inside else amax * math.sqrt(ny)
+    tt = lo
+    for _ in range(200):
+        f, fp = 0.0, 0.0
+        for t in range(n):
+            den = a[t] * a[t] + tt
+            r = a[t] * y[t] / den
+            f += r * r
+            fp += r * r / den
+        f -= 1.0
+        fp *= -2.0
+        if f > 0:
+            lo = tt
+        else:
+            hi = tt
+        tn = tt - f / fp if fp != 0 else math.nan
+        if not (lo <= tn <= hi) or not math.isfinite(tn):
+            tn = 0.5 * (lo + hi)
+        done = abs(tn - tt) <= 1e-15 * (abs(tt) + a2min)
+        tt = tn
+        if done:
+            break
+    dist, ng = 0.0, 0.0
+    for t in range(n):
+        a2 = a[t] * a[t]
+        p = a2 * y[t] / (a2 + tt)
+        dist += (y[t] - p) ** 2
+        ng += (p / a2) ** 2
+    dist, ng = math.sqrt(dist), math.sqrt(ng)
+    for t in range(n):
+        a2 = a[t] * a[t]
+        p = a2 * y[t] / (a2 + tt)
+        e[t] = (y[t] - p) / dist if dist > 1e-14 and not inside else (p / a2) / ng
+    return -dist if inside else dist
+
+
+@nb.njit(cache=True)
+def _offsets(face, start, nmax, nnode, nq, iq, offs):
+    """Flat indices (into ``F.ravel()``, F (N, nnode, nq)) of level ``iq`` of the ``4^d``
+    stencil nodes of ``F[face]``, C order of the slots (last fastest), into ``offs``."""
+    d = len(start)
+    offs[0] = face * nnode * nq + iq
+    size = 1
+    stride = nq * nmax ** (d - 1)
+    for t in range(d):
+        for g in range(size - 1, -1, -1):  # backwards: entry g expands into 4g .. 4g + 3
+            o = offs[g] + start[t] * stride
+            for a in range(4):
+                offs[4 * g + a] = o + a * stride
+        size *= 4
+        stride //= nmax
+
+
+@nb.njit(cache=True)
+def _gather(Ff, offs, wl, wd, val, der, two):
+    """Level-contract the stencil nodes ``offs`` of the flat table ``Ff``: ``val[node]`` with
+    the level weights ``wl``, ``der[node]`` with ``wd`` (only when ``two``)."""
+    w0, w1, w2, w3 = wl[0], wl[1], wl[2], wl[3]
+    d0, d1, d2, d3 = wd[0], wd[1], wd[2], wd[3]
+    for node in range(len(offs)):
+        o = offs[node]
+        f0, f1, f2, f3 = Ff[o], Ff[o + 1], Ff[o + 2], Ff[o + 3]
+        val[node] = f0 * w0 + f1 * w1 + f2 * w2 + f3 * w3
+        if two:
+            der[node] = f0 * d0 + f1 * d1 + f2 * d2 + f3 * d3
+
+
+@nb.njit(cache=True, error_model="numpy")
+def sample1(x, fgeo, igeo, F1, F2, lac_pts, lac_lab, lac_vec, lac_mat):
+    """One point ``x`` (N,): ``[q, V1n, V2n, V2t, chi_T, e_n, Q_n, Q_t]`` (3 N + 5,); see the
+    module docstring for the packed inputs."""
+    n, box, nmax, lmode = igeo[0], igeo[1] == 1, igeo[2], igeo[3]
+    L, rho, delta, dd = fgeo[0], fgeo[1], fgeo[2], fgeo[3]
+    kappa1, kappa2, width, eps, cv = fgeo[4], fgeo[5], fgeo[6], fgeo[7], fgeo[8]
+    c = fgeo[_NF:_NF + n]
+    lo = fgeo[_NF + n:_NF + 2 * n]
+    hi = fgeo[_NF + 2 * n:_NF + 3 * n]
+    S = fgeo[_NF + 3 * n:_NF + 4 * n]
+    ax = fgeo[_NF + 4 * n:_NF + 5 * n]
+    br = fgeo[_NF + 5 * n:_NF + 8 * n]
+    cells = igeo[4:4 + 2 * n]
+    out = np.zeros(3 * n + 5)
+    e = out[5:5 + n]
+    sg, z, y, w = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    anyw = False
+    for t in range(n):
+        sg[t] = 1.0 if x[t] >= c[t] else -1.0
+        z[t] = c[t] + abs(x[t] - c[t])
+        y[t] = min(z[t], hi[t])
+        w[t] = z[t] - y[t] if box else (z[t] - c[t]) / S[t]
+        anyw = anyw or w[t] > 0
+    if box and anyw:
+        dist = 0.0
+        for t in range(n):
+            dist += w[t] * w[t]
+        dist = math.sqrt(dist)
+        q = dist - rho
+        for t in range(n):
+            e[t] = sg[t] * w[t] / dist
+    elif box:  # inside the box: nearest face of the unfolded point (Box._closest)
+        kbest, gbest = 0, x[0] - lo[0]
+        for k in range(1, 2 * n):
+            gap = x[k] - lo[k] if k < n else hi[k - n] - x[k - n]
+            if gap < gbest:
+                kbest, gbest = k, gap
+        q = -gbest - rho
+        for t in range(n):
+            e[t] = 0.0
+        e[kbest % n] = -1.0 if kbest < n else 1.0
+    else:
+        q = _ellipsoid(x - c, ax, e)
+    i = 0
+    for t in range(1, n):
+        if w[t] > w[i]:
+            i = t
+    wi = max(w[i], 1e-300)
+    d1 = n - 1
+    start = np.empty(d1, np.int64)
+    W = np.empty((d1, 4))
+    dW = np.empty((d1, 4))
+    gj = np.empty(d1)  # d u_slot / d z_j (tangent axis j of the slot)
+    gi = np.empty(d1)  # d u_slot / d z_i (face axis)
+    jax = np.empty(d1, np.int64)
+    for t in range(d1):
+        j = t if t < i else t + 1
+        jax[t] = j
+        if not box:
+            u = w[j] / wi
+            gj[t], gi[t] = 1.0 / wi / S[j], -w[j] / wi**2 / S[i]
+            if wi**2 == 0.0:  # at the centre (|x - c| < ~1e-154): no chart gradient
+                gj[t], gi[t] = 0.0, 0.0
+        elif w[j] > 0:
+            den = w[j] ** 2 + wi**2
+            u = y[j] + L * math.atan2(w[j], wi)
+            gj[t], gi[t] = (L * wi / den, -L * w[j] / den) if den > 0 else (0.0, 0.0)
+        else:
+            u, gj[t], gi[t] = y[j], 1.0, 0.0
+        b0, b1, b2 = br[3 * j], br[3 * j + 1], br[3 * j + 2]
+        u = min(max(u, b0), b2)
+        k = 1 if u >= b1 else 0
+        bk = b1 if k else b0
+        cl = cells[2 * j + k]
+        h = ((b2 - b1) if k else (b1 - b0)) / cl
+        loc = (u - bk) / h
+        j0 = min(max(math.floor(loc) - 1, 0), cl - 3)
+        _weights(loc - j0 - 1, W[t], dW[t])
+        for r in range(4):
+            dW[t, r] = dW[t, r] / h
+        start[t] = j0 + (cells[2 * j] if k else 0)
+    # V1n: value, slot derivatives and d/ds of the tensor cubic (level axis first)
+    s, ds_dq = _qmap(q, 0.0, delta, kappa1)
+    nq = F1.shape[2]
+    us = s * (nq - 1)
+    iq = _level_start(us, nq)
+    wq, dwq = np.empty(4), np.empty(4)
+    _weights(us - iq - 1, wq, dwq)
+    for r in range(4):
+        dwq[r] = dwq[r] * (nq - 1)
+    m = 4**d1
+    val, sd = np.empty(m), np.empty(m)
+    der = np.empty((d1, max(m // 4, 1)))
+    offs = np.empty(m, np.int64)
+    _offsets(i, start, nmax, F1.shape[1], nq, iq, offs)
+    _gather(F1.ravel(), offs, wq, dwq, val, sd, True)
+    size = m
+    for t in range(d1 - 1, -1, -1):  # contract slot t (the last remaining axis), in place
+        size //= 4
+        for g in range(size):
+            b = 4 * g
+            a0, a1, a2, a3 = val[b], val[b + 1], val[b + 2], val[b + 3]
+            der[t, g] = a0 * dW[t, 0] + a1 * dW[t, 1] + a2 * dW[t, 2] + a3 * dW[t, 3]
+            val[g] = a0 * W[t, 0] + a1 * W[t, 1] + a2 * W[t, 2] + a3 * W[t, 3]
+            sd[g] = (sd[b] * W[t, 0] + sd[b + 1] * W[t, 1] + sd[b + 2] * W[t, 2]
+                     + sd[b + 3] * W[t, 3])
+            for tt in range(t + 1, d1):
+                der[tt, g] = (der[tt, b] * W[t, 0] + der[tt, b + 1] * W[t, 1]
+                              + der[tt, b + 2] * W[t, 2] + der[tt, b + 3] * W[t, 3])
+    v1 = val[0]
+    k0 = sd[0] * ds_dq
+    grad = np.empty(n)
+    for kk in range(n):
+        grad[kk] = k0 * e[kk]
+    for t in range(d1):
+        grad[jax[t]] += der[t, 0] * gj[t] * sg[jax[t]]
+        grad[i] += der[t, 0] * gi[t] * sg[i]
+    gn = 0.0
+    for kk in range(n):
+        gn += grad[kk] * grad[kk]
+    gn = math.sqrt(gn)
+    Qn = out[5 + n:5 + 2 * n]
+    for kk in range(n):
+        Qn[kk] = -grad[kk] / gn if gn > 1e-12 else e[kk]
+    # V2n: value only, same slot stencils
+    if q <= dd:
+        v2 = 1.0
+    elif q >= delta:
+        v2 = 0.0
+    else:
+        s2 = _qmap(q, dd, delta, kappa2)[0]
+        nq2 = F2.shape[2]
+        us2 = s2 * (nq2 - 1)
+        iq2 = _level_start(us2, nq2)
+        _weights(us2 - iq2 - 1, wq, dwq)
+        _offsets(i, start, nmax, F2.shape[1], nq2, iq2, offs)
+        _gather(F2.ravel(), offs, wq, dwq, val, sd, False)
+        size = m
+        for t in range(d1 - 1, -1, -1):
+            size //= 4
+            for g in range(size):
+                b = 4 * g
+                val[g] = (val[b] * W[t, 0] + val[b + 1] * W[t, 1] + val[b + 2] * W[t, 2]
+                          + val[b + 3] * W[t, 3])
+        v2 = min(max(val[0], 0.0), 1.0)
+    out[0], out[1], out[2] = q, v1, v2
+    out[3] = min(max(2.0 * v1 / cv, 0.0), 1.0)
+    if lmode == 0:
+        return out
+    # N-D LAC (_NdLacMixin._lac_eval): Q_t, then chi_T at the foot point on Gamma
+    Qt = out[5 + 2 * n:5 + 3 * n]
+    if lmode == 2:  # skew: W Q_n / sqrt(|W Q_n|^2 + eps^2)
+        for r in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc += Qn[k] * lac_mat[r, k]
+            Qt[r] = acc
+    else:  # projected goal: P_n g / sqrt(|P_n g|^2 + eps^2)
+        dot = 0.0
+        for k in range(n):
+            dot += Qn[k] * lac_vec[k]
+        for r in range(n):
+            Qt[r] = lac_vec[r] - dot * Qn[r]
+    nrm = 0.0
+    for r in range(n):
+        nrm += Qt[r] * Qt[r]
+    nrm = math.sqrt(nrm + eps**2)
+    for r in range(n):
+        Qt[r] = Qt[r] / nrm
+    qpos = max(q, 0.0)
+    wsum, wlab = 0.0, 0.0
+    w2 = width**2
+    for k in range(lac_pts.shape[0]):
+        d2 = 0.0
+        for r in range(n):
+            dx = (x[r] - qpos * Qn[r]) - lac_pts[k, r]
+            d2 += dx * dx
+        wk = math.exp(-d2 / w2)
+        wsum += wk
+        wlab += wk * lac_lab[k]
+    avg = wlab / max(wsum, 1e-300)
+    tt = min(max((avg - 0.75) / 0.25, 0.0), 1.0)
+    out[4] = tt * tt * tt * (tt * (6.0 * tt - 15.0) + 10.0)
+    return out
