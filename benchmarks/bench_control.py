@@ -36,7 +36,9 @@ the ur5 6-D box, 37 s + 114 s at load 1-2.7 (session 5);
 ``--exact 5 6``: the exact-answer ball check of the N-D tables by bins of q_n/delta,
 ``_nd_exact``: ~1 min for N = 5, ~3 min for N = 6; ``--nd6-loop [--field-in P]
 [--field-out P]``: the harmonic 6-D box in the ur5 controller, its confinement /
-orthogonality checks and the vpf / spf closed loops, see ``_nd6_loop``).
+orthogonality checks and the vpf / spf closed loops, see ``_nd6_loop``; ``--seams P ...``:
+the ``Q_n`` jumps at the chart seams and ``Q_n . e_n`` near Gamma_delta of pickled N-D fields,
+issue #4, see ``_seams``).
 """
 
 from __future__ import annotations
@@ -304,6 +306,73 @@ def _nd6_loop(pickle_in: str | None, pickle_out: str | None) -> None:
               f"{m.min_clearance[0]:.3g} | {m.stalled} | {time.perf_counter() - t:.0f} |")
 
 
+def _seams(paths: list[str], m: int = 300) -> None:
+    """Issue #4 defects of pickled N-D table fields (``--seams P ...``; no build).
+
+    Chart seams: points ``X(i, u, q)`` (:meth:`OrthantChart.points`, which continues the chart
+    across them) with the tangent coordinate ``u_j`` at the end of its second piece (the face
+    seam ``w_i = w_j``) or at the piece break (boxes: flat/arc at ``w_j = 0``; ellipsoids:
+    ``u_j = 1/2``), ``m`` random ``(i, j, u, q)``, ``q/delta`` in [0.05, 0.95], random orthant;
+    the angle between ``Q_n`` at ``u_j = b -+ 1e-9 (b_2 - b_0)`` (continuous field: ~1e-7 deg).
+    Gamma_delta end: 4,000 points per level ``q`` (random rounded corners, order 1..N), the
+    count of ``Q_n . e_n <= 0`` and the minimum of ``V1n`` (harmonic, >= 0 in the band).
+    Prints two Markdown tables.
+    """
+    import math
+    import pickle
+
+    rows, ends = [], []
+    for path in paths:
+        with open(path, "rb") as fh:
+            fld = pickle.load(fh)
+        ch, n = fld.chart, fld.dim
+        rng = np.random.default_rng(0)
+        res: dict[str, list[float]] = {"face seam": [], "piece break": []}
+        for _ in range(m):
+            q = rng.uniform(0.05, 0.95) * fld.delta
+            i = int(rng.integers(n))
+            cols = [k for k in range(n) if k != i]
+            t = int(rng.integers(n - 1))
+            j = cols[t]
+            u = np.array([rng.uniform(ch.breaks[k, 0], ch.breaks[k, 2]) for k in cols])
+            flip = rng.random(n) < 0.5
+            for name, col in (("face seam", 2), ("piece break", 1)):
+                uu = np.tile(u, (2, 1))
+                h = 1e-9 * (ch.breaks[j, 2] - ch.breaks[j, 0])
+                uu[0, t], uu[1, t] = ch.breaks[j, col] - h, ch.breaks[j, col] + h
+                x = ch.points(i, uu, q)
+                x = np.where(flip, 2 * ch.c - x, x)
+                qa, qb = fld.sample(x[:1]).Qn[0], fld.sample(x[1:]).Qn[0]
+                res[name].append(math.degrees(math.acos(min(1.0, max(-1.0, qa @ qb)))))
+        for name, a in res.items():
+            v = np.array(a)
+            rows.append(f"| {n}-D {ch.kind} ({path}) | {name} | {len(v)} | "
+                        f"{np.median(v):.3g} | {np.percentile(v, 90):.3g} | {v.max():.3g} |")
+        rng = np.random.default_rng(1)
+        for frac in (1.0, 0.97, 0.9, 0.8):
+            k = 4000
+            wdir = np.abs(rng.normal(size=(k, n))) * (rng.random((k, n)) < 0.6)
+            wdir[wdir.sum(axis=1) == 0, 0] = 1.0
+            wdir /= np.linalg.norm(wdir, axis=1)[:, None]
+            if ch.kind == "box":
+                y = ch.c + rng.uniform(0, 1, (k, n)) * (ch.hi - ch.c)
+                x = np.where(wdir > 0, ch.hi, y) + (fld.rho + frac * fld.delta) * wdir
+            else:  # rays: directions with a few dominant axes, bisection onto the level
+                x = np.concatenate([ch.points(int(np.argmax(d)), (d[np.arange(n) != np.argmax(d)]
+                                    / d.max())[None], frac * fld.delta) for d in wdir / ch.S])
+            x = np.where(rng.random((k, n)) < 0.5, 2 * ch.c - x, x)
+            s = fld.sample(x)
+            e = fld.region.closest(x)[2]
+            dot = np.sum(s.Qn * e, axis=1)
+            ends.append(f"| {n}-D {ch.kind} | {frac:g} | {int(np.sum(dot <= 0))} / {k} | "
+                        f"{dot.min():.3f} | {float(np.min(fld.V1n(x))):.3g} |")
+    print("| field | seam | points | median jump [deg] | 90 % | max |\n|---|---|---|---|---|---|")
+    print("\n".join(rows))
+    print("\n| field | q / delta | Q_n . e_n <= 0 | min Q_n . e_n | min V1n [C] |"
+          "\n|---|---|---|---|---|")
+    print("\n".join(ends))
+
+
 def _nd_exact(dims: list[int]) -> None:
     """Exact-answer check of the N-D table pipeline (issue #4): a ball built as an ellipsoid
     with equal semi-axes (R = 0.4, band 0.3, inner 0.12; ``build_nd_field`` directly, not the
@@ -491,7 +560,12 @@ def main(argv=None) -> int:
                     help="only the harmonic 6-D box in the ur5 controller and closed loop")
     ap.add_argument("--field-in", default=None, help="--nd6-loop: a pickled field to reuse")
     ap.add_argument("--field-out", default=None, help="--nd6-loop: pickle the field here")
+    ap.add_argument("--seams", nargs="+", default=None, metavar="PKL",
+                    help="only the issue #4 seam / Gamma_delta checks of pickled N-D fields")
     args = ap.parse_args(argv)
+    if args.seams:
+        _seams(args.seams)
+        return 0
     if args.nd6_loop:
         _nd6_loop(args.field_in, args.field_out)
         return 0

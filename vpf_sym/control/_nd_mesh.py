@@ -55,10 +55,14 @@ MIRROR_H = {5: 0.5, 6: 0.8}  # boxes N = 5, 6: mirror solve, patches across the 
 MIRROR_MAX_PATCHES = {5: 1500, 6: 500}  # mirror solve: unknown patches per surface beyond
 # which bands.py keeps the fallback (the assembly grows with its square and the number of
 # images: 6-D 1458 patches ~50x the 192 case; 5-D 513 patches: solve 16 s)
-MIRROR_DEFAULT = {5: True, 6: True}  # mirrored boxes harmonic by default (bands.py); N = 6
-# since session 5: the ur5 box build passes every check of build_nd_field (decrease, end
-# slopes, capacity bracket) in 163 s at load 2.2-4.6 (sparse level 4, value-only mirror sums:
-# _spatial_nd docstring); until then 11-22 min and a failed end-slope check (fallback)
+MIRROR_DEFAULT = {5: True, 6: False}  # mirrored boxes harmonic by default (bands.py)? N = 6
+# not yet: the ur5 box build passes every check of build_nd_field (decrease, end slopes,
+# capacity bracket) in 114-163 s (sparse level 4, value-only mirror sums: _spatial_nd
+# docstring), but its Q_n jumps across the chart's face seams (median 4.5 deg, 90 % 15 deg,
+# max ~100 deg; piece breaks 2.5 / 13 / ~60 deg) and points inward (Q_n . e_n < 0) at 24 of
+# 4000 points at 0.8 delta near 6-axis corners and 39 of 4000 on Gamma_delta (session 5,
+# `bench_control.py --seams`): the distance field (Q_n = e_n, continuous) is the safer
+# default until the chart interpolates seam-consistently. build_nd_field builds it on request
 
 
 def mirrored(region: Region) -> bool:

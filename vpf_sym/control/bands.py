@@ -17,13 +17,14 @@ boxes and ellipsoids in 3-D and N-D field spaces: ``"harmonic"`` (the default, M
 ``"distance"`` builds :class:`~vpf_sym.control.fields.OffsetBandField` (``Q_n = e_n``, linear
 ramps: not harmonic, no build cost). Both use the same ``Gamma`` (the box inflated by
 ``ROUNDING * delta``, or the ellipsoid), so clearances, bands and the certifier's geometry do
-not depend on the choice. N = 4, 5, 6 boxes and ellipsoids get the BEM fields of
+not depend on the choice. N = 4, 5 boxes and N = 4, 5, 6 ellipsoids get the BEM fields of
 :mod:`~vpf_sym.control._spatial_nd` (tabulated on a folded orthant chart; the N = 5, 6 tables
 are filled from a sparse grid of BEM evaluations, :mod:`~vpf_sym.control._sparse_table`).
 Build times on the loaded 2-core test machine: N = 4 ~1-2 min, N = 5 ellipsoid ~0.5-2 min,
 N = 5 box ~1-2 min (mirror-symmetric BEM, :mod:`~vpf_sym.control._nd_mesh`), N = 6 ellipsoid
-~0.5-3 min, N = 6 box ~2-3 min (mirror-symmetric BEM, ``_nd_mesh.MIRROR_DEFAULT``; the ur5
-joint-space box of sides 0.4, band 0.3). A box whose mesh exceeds the
+~0.5-3 min. 6-D boxes: the mirror-symmetric build passes its checks in ~2 min, but its Q_n
+jumps at the chart seams (``_nd_mesh.MIRROR_DEFAULT[6]`` off), so they fall back. A box whose
+mesh exceeds the
 budget (``_nd_mesh.within_budget``: a band narrow for the box) and N > 6
 (``_spatial_nd.MAX_DIM``) boxes and ellipsoids have no harmonic
 field: with ``"harmonic"`` they fall back to the distance-based field with a
@@ -66,7 +67,8 @@ FILLET = 2.0  # reentrant-corner fillet radius / delta (> 1: chart covers the ba
 
 FIELD_KINDS = ("harmonic", "distance")  # values of the scenario key [steering] fields
 
-NO_HARMONIC_ND = (f"harmonic fields of N > {ND_MAX_DIM} boxes/ellipsoids, or of boxes needing "
+NO_HARMONIC_ND = (f"harmonic fields of N > {ND_MAX_DIM} boxes/ellipsoids, of 6-D boxes (Q_n "
+                  "not yet continuous across the table's chart seams), or of boxes needing "
                   f"more BEM patches per surface than the budget ({ND_MAX_PATCHES}; mirrored "
                   "5-D/6-D boxes: _nd_mesh.MIRROR_MAX_PATCHES; a band narrow for the box) "
                   "are not built: distance-based")
@@ -75,7 +77,7 @@ FIELD_CACHE: dict[tuple, BandField] = {}
 
 
 class FieldFallbackWarning(UserWarning):
-    """Harmonic fields were asked for where none are built (N > 6, or meshes over
+    """Harmonic fields were asked for where none are built (N > 6, 6-D boxes, or meshes over
     budget)."""
 
 

@@ -3,9 +3,10 @@
 A full 6-D harmonic box build (two mirror solves and ~31,000 image-summed BEM evaluations,
 ~3 min) is beyond the test budget; it runs in ``benchmarks/bench_control.py --nd 6`` (accuracy
 against a direct evaluation) and ``--nd6-loop`` (controller checks and the ur5 closed loop).
-6-D boxes are harmonic by default (``_nd_mesh.MIRROR_DEFAULT[6]``), so every test that puts
-one in a controller must choose explicitly: ``fields = "distance"`` or a stand-in field in the
-cache (``test_control_spatial_nd6.py`` makes a build there fail loudly). The mirror
+6-D boxes are not harmonic by default (``_nd_mesh.MIRROR_DEFAULT[6]`` is off: their tables'
+Q_n jumps at chart seams); should it be switched on, every test that puts one in a controller
+must still choose explicitly: ``fields = "distance"`` or a stand-in field in the cache
+(``test_control_spatial_nd6.py`` makes a build there fail loudly). The mirror
 solve itself is tested against the full solve and exact answers in ``tests/unit/bem`` and
 ``tests/validation/bem``. Here: what bands.py decides and what meshes the build gets.
 """
@@ -28,14 +29,15 @@ MAP_TOL = 1e-12  # exact map: nodes on their level to rounding
 
 
 def test_ur5_box_is_mirrored_with_192_orthant_patches_per_surface():
-    """The mesh the build uses; bands.py builds it by default (MIRROR_DEFAULT[6])."""
+    """The mesh the build uses; bands.py builds it only with MIRROR_DEFAULT[6]."""
     reg = Box(LOWER, UPPER, name="box6")
     assert M.mirrored(reg) and M.mirrored(Box(LOWER[:5], UPPER[:5]))
     assert not M.mirrored(Box(LOWER[:4], UPPER[:4]))  # 4-D: the aligned full mesh
     counts = M.mirror_counts(np.array(LOWER), np.array(UPPER), RHO, DELTA)
     assert np.all(counts == 4)  # (0.2 + 0.33 pi/4) / (0.8 x 0.3) = 1.9 -> 2 per orthant axis
     assert M.patch_count(reg, DELTA, RHO) == 6 * 2**5 <= M.MIRROR_MAX_PATCHES[6]
-    assert M.MIRROR_DEFAULT[6] and M.within_budget(reg, DELTA, RHO)  # harmonic by default
+    # not built by default (see _nd_mesh.MIRROR_DEFAULT: seam jumps of Q_n): the fallback
+    assert M.within_budget(reg, DELTA, RHO) == M.MIRROR_DEFAULT[6]
 
 
 def test_mirror_cells_are_orthant_patches_on_their_levels():
