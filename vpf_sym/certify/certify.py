@@ -4,14 +4,25 @@ For every obstacle, over the inner band ``A_delta_d`` times the declared velocit
 ``|v| <= v_bar`` (field units), three bounds of each quantity (sampling, multi-start IPOPT,
 interval branch-and-bound; only the last is rigorous, "certified" means that one):
 
-- ``s = sup (-phi_n)_+`` and ``m_min = inf m``; the LAC coupling ``k = sup |P_n Lambda^-1 e_n|``;
+- ``s = sup (-phi_n)_+`` and ``inf m``; the coupling ``k = sup |P_n Lambda^-1 e_n|``;
 - 2-D field spaces: ``sup |f_t|`` and ``inf B`` on ``Gamma`` (MATH.md [10]-[12]).
 
+The PPC pushes along the controller's ``Q_n`` (its field as implemented), not ``e_n``: with
+``theta_max`` the largest angle between them over ``A_delta_d``
+(:mod:`~vpf_sym.certify._field_angle`: 0 for balls, a rigorous interval enclosure of the
+interpolant for 2-D boxes, sampled, and labelled so, for other tables), [8a] and [8b] use
+``m_min = inf m_Q >= cos(theta_max) inf m - sin(theta_max) k`` and the LAC coupling
+``k_Q = sup |e_n^T Lambda^-1 Q_t| <= sin(theta_max) sup m + k`` (both equal ``inf m``, ``k``
+when ``Q_n = e_n``). The brake acts on ``(-Q_n . v)_+``, so [8b]'s depth is the level-set
+depth ``D`` of ``A_delta_d`` in ``V1n`` (:func:`~vpf_sym.certify._field_angle.level_depth`;
+``delta_d`` when ``Q_n = e_n``); for sampled angles ``D = delta_d cos(theta_max)`` and the
+slack condition [8c] ``eps >= C_qdot v_bar sin(theta_max)`` (eps raised to meet it).
+
 Gains, with ``(1 + margin)`` on each bound ([8a], [8b], [12]; ``a(q_n) = 1``): the pointwise
-``alpha1'(q, dq) = min(alpha1, (-phi_n)_+ / m + eps)`` (MATH.md §4 alternative,
+``alpha1'(q, dq) = min(alpha1, (-phi_n)_+ / m_Q + eps)`` (MATH.md §4 alternative,
 :mod:`~vpf_sym.control._pointwise`; ``eps``: :func:`~vpf_sym.certify.blac.pointwise_eps`) with
-the cap ``alpha1 = (1+margin) (s + alpha2 k) / m_min`` ([8a]: the cap never binds on the
-declared set, so (13a) holds there), ``C_qdot = (1+margin) v_bar_n / (delta_d m_min)``,
+the cap ``alpha1 = (1+margin) (s + alpha2 k_Q) / m_min`` ([8a]: the cap never binds on the
+declared set, so (13a) holds there), ``C_qdot = (1+margin) v_bar_n / (D m_min)``,
 ``alpha2`` = the larger of ``(1+margin) sup|f_t| / inf B`` ([12], rigorous) and what the
 controller's LAC needs at the rest levels of that law (:mod:`~vpf_sym.certify.blac`, the rule
 of :func:`vpf_sym.control.gains.lac_gain`; no floor on ``V2t``). If the scenario gives explicit
@@ -36,6 +47,7 @@ import casadi as ca
 import numpy as np
 
 from vpf_sym.certify import blac as _blac
+from vpf_sym.certify._mq_rows import angle_rows
 from vpf_sym.certify._speed_check import speed_check as _speed_check
 from vpf_sym.certify.bnb import maximize
 from vpf_sym.certify.certificate import Bound, Certificate, Condition
@@ -281,7 +293,9 @@ def certify(scenario, margin: float | None = None, *, rel_gap: float = 0.1,
         oc = build_conditions(scenario, robot, o, v_bar)
         ocs[name] = oc
         b = _bounds(oc, opts)
-        s, m_min, k = b["phi"].rigorous, b["m"].rigorous, b["coupling"].rigorous
+        angle = angle_rows(scenario, robot, o, oc, b, opts, lac)
+        tilt = not angle.zero  # Q_n != e_n somewhere in A_delta_d: m_Q, k_Q, the brake (8c)
+        s, m_min, k = b["phi"].rigorous, b["m_Q"].rigorous, b["coupling_Q"].rigorous
         if not m_min > 0:
             if not min(b["m"].optimized, b["m"].sampled) > 0:
                 raise CertificationError(
@@ -295,20 +309,33 @@ def certify(scenario, margin: float | None = None, *, rel_gap: float = 0.1,
                 raise CertificationError(f"obstacle '{name}': inf B <= 0 on Gamma")
             a2_req = b["f_t"].rigorous / b["B"].rigorous
         pointwise = not explicit or EPS_KEY in explicit
-        eps = float(explicit.get(EPS_KEY, _blac.pointwise_eps(oc))) if pointwise else None
+        cos_lo, sin_hi = angle.cos_lo, angle.sin_hi
+        # [8b]: the brake acts on (-Q_n . v)_+; the level-set depth of A_delta_d in V1n
+        # (_field_angle.level_depth, delta_d when Q_n = e_n) needs no more; without it (sampled
+        # angle) the cos(theta) form plus the slack condition [8c]
+        depth = angle.depth if angle.depth is not None else oc.delta_d * cos_lo
         with np.errstate(divide="ignore", invalid="ignore"):
-            cq_req = float(vbar_n / (oc.delta_d * m_min)) if m_min > 0 else np.inf
+            cq_req = float(vbar_n / (depth * m_min)) if m_min > 0 and depth > 0 else np.inf
         # gains stay finite when a bound is not (the conditions then FAIL on the rigorous
         # values): the best values found stand in, so the closed loop can still be simulated
         sg = s if np.isfinite(s) else max(b["phi"].optimized, b["phi"].sampled, 0.0)
-        kg = k if np.isfinite(k) else max(b["coupling"].optimized, b["coupling"].sampled, 0.0)
-        mg = m_min if m_min > 0 else min(b["m"].optimized, b["m"].sampled)
+        kg = k if np.isfinite(k) else max(b["coupling_Q"].optimized, b["coupling_Q"].sampled,
+                                          0.0)
+        mg = m_min if m_min > 0 else min(b["m_Q"].optimized, b["m_Q"].sampled)
+        cq = float(explicit.get("c_qdot", (1 + margin) * vbar_n / (max(depth, 1e-300) * mg)))
+        slack_form = angle.depth is None and tilt  # [8c] needed
+        brake_req = cq * v_bar * sin_hi if slack_form else 0.0
+        eps = None
+        if pointwise:
+            eps = float(explicit.get(EPS_KEY, max(_blac.pointwise_eps(oc),
+                                                  (1 + margin) * brake_req)))
+        # the slack form needs eps of slack left by the cap
+        slack = eps if (slack_form and eps is not None) else 0.0
 
-        def assemble(alpha2, s=sg, k=kg, m_min=mg, eps=eps, delta_d=oc.delta_d) -> dict:
-            a1 = (s + alpha2 * k) / m_min
+        def assemble(alpha2, s=sg, k=kg, m_min=mg, eps=eps, cq=cq, slack=slack) -> dict:
+            a1 = (s + alpha2 * k) / m_min + slack
             g = {"alpha1": float(explicit.get("alpha1", (1 + margin) * a1)),
-                 "c_qdot": float(explicit.get("c_qdot", (1 + margin) * vbar_n
-                                              / (delta_d * m_min))),
+                 "c_qdot": cq,
                  "alpha2": float(alpha2),
                  "v_sat": float(explicit.get("v_sat", 2.0 * max(v_bar, vbar_n)))}
             g["d_c"] = float(explicit.get("d_c", g["c_qdot"]))
@@ -323,18 +350,40 @@ def certify(scenario, margin: float | None = None, *, rel_gap: float = 0.1,
                                              fixed="alpha2" in explicit)
         g = assemble(alpha2)
         with np.errstate(divide="ignore", invalid="ignore"):
-            a1_req = float(np.divide(s + alpha2 * k, m_min)) if m_min > 0 else np.inf
+            a1_req = float(np.divide(s + alpha2 * k, m_min)) + slack if m_min > 0 else np.inf
         gains[name] = g
         declared[name] = {"v_bar": v_bar, "v_bar_n": vbar_n, "source": source}
-        law = (f"pointwise alpha1' = min(alpha1, (-phi_n)_+/m + {eps:.3g}): the cap never binds "
-               "on the declared set, so (13a) holds there; " if eps is not None else "")
-        conds.append(_condition(
-            "[8a] alpha1' >= (sup(-phi_n)_+ + alpha2 k) / inf m", name, a1_req,
-            g["alpha1"], f"{law}sup(-phi_n)_+ <= {s:.6g}, inf m >= {m_min:.6g}, coupling <= "
-            f"{k:.3g}"))
-        conds.append(_condition(
-            "[8b] C_qdot > v_bar_n / (delta_d a_min inf m)", name, cq_req, g["c_qdot"],
-            f"v_bar_n = {vbar_n:.6g}, delta_d = {oc.delta_d:.6g}, a_min = 1", strict=True))
+        extra = " with eps m_Q of slack" if slack else ""
+        law = (f"pointwise alpha1' = min(alpha1, (-phi_n)_+/m_Q + {eps:.3g}): the cap never "
+               f"binds on the declared set, so (13a) holds there{extra}; "
+               if eps is not None else "")
+        how = "interval branch-and-bound; Q_n angle: " + angle.method
+        mq_txt = (f"inf m_Q >= {m_min:.6g} (= cos(theta_max) inf m - sin(theta_max) k, "
+                  f"theta_max = {np.degrees(angle.theta_max):.4g} deg, inf m >= "
+                  f"{b['m'].rigorous:.6g}, k <= {b['coupling'].rigorous:.3g})" if tilt else
+                  f"inf m_Q = inf m >= {m_min:.6g} (Q_n = e_n)")
+        conds.append(dataclasses.replace(_condition(
+            "[8a] alpha1' >= (sup(-phi_n)_+ + alpha2 k_Q) / inf m_Q", name, a1_req,
+            g["alpha1"], f"{law}sup(-phi_n)_+ <= {s:.6g}, {mq_txt}, LAC coupling k_Q <= "
+            f"{k:.3g}"), method=how))
+        depth_txt = (f"D = delta_d = {oc.delta_d:.6g} (Q_n = e_n)" if not tilt else
+                     f"D = level-set depth of A_delta_d in V1n >= {depth:.6g} (delta_d = "
+                     f"{oc.delta_d:.6g}; the brake acts on (-Q_n . v)_+ = (V1n)'/|grad V1n|)"
+                     if not slack_form else
+                     f"D = delta_d cos(theta_max) = {depth:.6g} (with [8c])")
+        conds.append(dataclasses.replace(_condition(
+            "[8b] C_qdot > v_bar_n / (D a_min inf m_Q)", name, cq_req,
+            g["c_qdot"], f"v_bar_n = {vbar_n:.6g}, {depth_txt}, a_min = 1", strict=True),
+            method=how))
+        if slack_form:
+            have = eps if eps is not None else g["alpha1"] - a1_req
+            conds.append(dataclasses.replace(_condition(
+                "[8c] brake along Q_n: slack of alpha1' >= C_qdot v_bar sin(theta_max)", name,
+                brake_req, have, f"the brake acts on |Q_n . v| = cos(theta) |q_n'| - "
+                f"sin(theta) t . v: its deficit C_qdot sin(theta) |P_n v| <= "
+                f"{brake_req:.4g} is covered by the {'eps' if eps is not None else 'cap'} "
+                f"slack of alpha1' (v_bar = {v_bar:.4g}, sin(theta_max) <= {sin_hi:.4g})"),
+                method=how))
         conds.append(dataclasses.replace(_condition(
             "alpha1'' linear up to the declared speed: v_sat >= v_bar_n", name, vbar_n,
             g["v_sat"], "saturation of the brake"),

@@ -26,15 +26,18 @@ from vpf_sym.scenario.check import load_robot
 from vpf_sym.sim import simulate
 
 N_ENTRIES = 200
-# [s]: in A_delta_d the inward speed decays at least like exp(-k t), k = C_qdot inf m ~ 7 1/s,
-# so after 1 s the depth still reachable is < v_bar e^-7 / k ~ 1e-4, far below the margin
+# [s]: in A_delta_d the inward speed decays at least like exp(-k t), k = C_qdot inf m_Q ~ 13 1/s,
+# so after 1 s the depth still reachable is < v_bar e^-13 / k ~ 1e-7, far below the margin
 # (min clearance - rho ~ 0.02); 2 s gave the same minima to 1e-5 on 20 entries.
 ENTRY_DURATION = 1.0
 RTOL = 1e-6  # integration error ~1e-6 relative: clearances agree with rtol 1e-8 to 1e-5
-CREEP_DURATION = 15.0  # [s]: with alpha1' too small the pull creeps in after the brake
-# cap multipliers tried: the pointwise law crosses once its cap (x the [8a] bound 6.05) falls
-# below the static pull on the top face (~0.3); 0.25, 0.1 and 0.05 were measured not to cross
-CUTS = (0.05, 0.02)
+# [s]: with alpha1' too small the pull creeps in against the brake (C_qdot ~ 14.6 since the
+# brake is sized on the level-set depth of V1n, issue #5: the creep is slow; 15 s did not cross)
+CREEP_DURATION = 30.0
+# cap multipliers tried: the pointwise law crosses once its cap (x the [8a] bound 6.92, with
+# inf m_Q) falls well below the static pull on the top face (~0.3); 0.25, 0.1, 0.05 and 0.04
+# (30 s: min clearance 0.097) were measured not to cross, 0.02 crosses (3 of 10 entries)
+CUTS = (0.02,)
 SCENARIO = "paper-fig7"
 
 
