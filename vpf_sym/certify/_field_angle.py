@@ -72,12 +72,13 @@ _DW: list[list] = [[Fraction(-1, 3), 1, Fraction(-1, 2), 0],
 
 @dataclass(frozen=True)
 class FieldAngle:
-    """Bound of the angle between ``Q_n`` and ``e_n`` over ``A_delta_d``.
+    """Bound of the angle between ``Q_n`` and ``e_n`` over ``A_delta_d`` (or over
+    ``0 <= q_n <= q_max``, :func:`field_angle`).
 
     Attributes:
         theta_max: upper bound (``rigorous``) or sampled maximum of ``theta`` [rad].
         cos_lo: lower bound of ``cos(theta)``; sin_hi: upper bound of ``sin(theta)``.
-        rigorous: the bound holds at every point of ``A_delta_d``.
+        rigorous: the bound holds at every point of the set.
         method: how it was obtained (for the certificate).
         sampled: largest angle measured at sample points [rad] (diagnostic; ``theta_max``
             itself when sampled).
@@ -349,15 +350,16 @@ def level_depth(field, q_max: float, sub: int = SUBDIVISIONS, bins: int = 400,
     return float(max(acc.lo[0], 0.0))
 
 
-def _sampled_angle(field, oc, n: int, seed: int = 0) -> float:
-    """Largest ``theta`` at ``n`` random points of the inner band of ``oc``'s cells [rad]."""
+def _sampled_angle(field, oc, n: int, seed: int = 0, q_max: float | None = None) -> float:
+    """Largest ``theta`` at ``n`` random points of ``0 <= q_n <= q_max`` (default
+    ``delta_d``: the inner band) of ``oc``'s cells [rad]."""
     from vpf_sym.control._pointwise import normal_hessian
 
     rng = np.random.default_rng(seed)
     worst = 0.0
     per = max(1, n // max(1, len(oc.cells)))
     for cell in oc.cells:
-        lo, hi = cell.roots(oc.delta_d)
+        lo, hi = cell.roots(oc.delta_d if q_max is None else q_max)
         k = rng.integers(0, lo.shape[0], per)
         y = lo[k] + rng.random((per, lo.shape[1])) * (hi[k] - lo[k])
         x = np.array([np.asarray(cell.x(yi)).ravel() for yi in y])
@@ -368,8 +370,10 @@ def _sampled_angle(field, oc, n: int, seed: int = 0) -> float:
     return worst
 
 
-def field_angle(field, oc, *, sub: int = SUBDIVISIONS, n_samples: int = N_SAMPLES) -> FieldAngle:
-    """``theta_max`` of ``field`` over ``A_delta_d`` (module docstring, by field type).
+def field_angle(field, oc, *, sub: int = SUBDIVISIONS, n_samples: int = N_SAMPLES,
+                q_max: float | None = None) -> FieldAngle:
+    """``theta_max`` of ``field`` over ``0 <= q_n <= q_max`` (module docstring, by field type;
+    default ``q_max = delta_d``: ``A_delta_d``; ``q_max = delta``: the whole band, for [GT]).
 
     Args:
         field: the obstacle's :class:`~vpf_sym.control.fields.BandField` (as the controller
@@ -378,6 +382,9 @@ def field_angle(field, oc, *, sub: int = SUBDIVISIONS, n_samples: int = N_SAMPLE
             the sampled estimate, the cells).
         sub: sub-boxes per grid cell and axis of the rigorous planar enclosure.
         n_samples: points of the sampled estimate.
+        q_max: outer level of the set [field units], ``<= delta`` (the interpolant of ``V1n``
+            is tabulated on ``[0, delta]``); None: ``delta_d``. The level-set ``depth`` is
+            computed for ``A_delta_d`` only (None otherwise).
     """
     from vpf_sym.control._curve2d import ArcLineCurve
     from vpf_sym.control._grid import PiecewiseGrid
@@ -385,32 +392,35 @@ def field_angle(field, oc, *, sub: int = SUBDIVISIONS, n_samples: int = N_SAMPLE
     from vpf_sym.control.fields import OffsetBandField, RadialBandField
 
     t0 = time.perf_counter()
+    inner = q_max is None
+    q_top = float(oc.delta_d) if q_max is None else float(q_max)
     if isinstance(field, RadialBandField | OffsetBandField):
         kind = "radial" if isinstance(field, RadialBandField) else "distance"
         return FieldAngle(0.0, 1.0, 0.0, True, f"exact: Q_n = e_n ({kind} field)", 0.0, 0,
-                          time.perf_counter() - t0, float(oc.delta_d))
+                          time.perf_counter() - t0, float(oc.delta_d) if inner else None)
     if isinstance(field, PlanarBandField) and isinstance(field.grid1, PiecewiseGrid) \
             and isinstance(field.curve, ArcLineCurve):
-        enc = planar_tan_enclosure(field, oc.delta_d, sub)
+        enc = planar_tan_enclosure(field, q_top, sub)
         theta, cos_lo, sin_hi = _from_tan(enc["tan"]) if np.isfinite(enc["tan"]) else (
             0.5 * math.pi, 0.0, 1.0)
-        seen = _sampled_angle(field, oc, 512)
-        depth = level_depth(field, oc.delta_d, sub, enc=enc)
+        seen = _sampled_angle(field, oc, 512, q_max=q_top)
+        depth = level_depth(field, q_top, sub, enc=enc) if inner else None
         return FieldAngle(theta, cos_lo, sin_hi, True,
                           f"interval Bernstein enclosure of the interpolant's V_s, V_q and "
                           f"|grad s| on {enc['boxes']} boxes", seen, enc["boxes"],
                           time.perf_counter() - t0, depth)
-    seen = _sampled_angle(field, oc, n_samples)
+    seen = _sampled_angle(field, oc, n_samples, q_max=q_top)
     return FieldAngle(seen, math.cos(seen), math.sin(seen), False,
                       f"sampled at {n_samples} points (not rigorous)", seen, n_samples,
                       time.perf_counter() - t0)
 
 
-def sampled_mq(field, oc, robot, scenario, n: int = 512,
-               seed: int = 1) -> tuple[float, dict, float]:
-    """Smallest ``m_Q = e_n^T Lambda^-1 Q_n`` at ``n`` random inner-band points (a feasible
-    value: the "best found" of the ``inf m_Q`` row), its state ``{"q", "v"}``, and the largest
-    LAC coupling there, ``max |e_n^T Lambda^-1 Q_t|`` over unit ``Q_t`` orthogonal to ``Q_n``
+def sampled_mq(field, oc, robot, scenario, n: int = 512, seed: int = 1,
+               q_max: float | None = None) -> tuple[float, dict, float]:
+    """Smallest ``m_Q = e_n^T Lambda^-1 Q_n`` at ``n`` random points of ``0 <= q_n <= q_max``
+    (default ``delta_d``: the inner band; a feasible value: the "best found" of the
+    ``inf m_Q`` row), its state ``{"q", "v"}``, and the largest LAC coupling there,
+    ``max |e_n^T Lambda^-1 Q_t|`` over unit ``Q_t`` orthogonal to ``Q_n``
     (``= |(I - Q_n Q_n^T) Lambda^-1 e_n|``)."""
     from vpf_sym.control._pointwise import normal_hessian
 
@@ -418,7 +428,7 @@ def sampled_mq(field, oc, robot, scenario, n: int = 512,
     best, state, coup = np.inf, None, 0.0
     per = max(1, n // max(1, len(oc.cells)))
     for cell in oc.cells:
-        lo, hi = cell.roots(oc.delta_d)
+        lo, hi = cell.roots(oc.delta_d if q_max is None else q_max)
         k = rng.integers(0, lo.shape[0], per)
         y = lo[k] + rng.random((per, lo.shape[1])) * (hi[k] - lo[k])
         for yi in y:
