@@ -27,7 +27,11 @@ stand-in field (``C exp(-3 q_n / delta)``; the sparse fill of ``SPARSE[N]`` and 
 the real build): the evaluation does not depend on the values, and the real builds take
 minutes. Measured (session 5, load 3.0-3.2): sample 12.7 / 16.2 / 26.6 us compiled against
 151 / 269 / 191 us in Python; ``u`` in the band 81 / 68 / 75 us (49-57 us at load 2.9 in an
-earlier run); outside 11-25 us.
+earlier run); outside 11-25 us. With the face blend of ``Q_n`` (issue #4, session 5; helper
+script on the same stand-in charts, load 3.0-3.4): the compiled sample costs the same away
+from the face layers (5-D box / ellipsoid, 6-D box / ellipsoid: 13 / 7 / 33 / 35 us), 1.3-1.5x
+where two faces blend (17 / 9 / 48 / 50 us) and 2-3x where all N do (24 / 24 / 100 / 98 us);
+the Python ``_sample1``: 250-556 us, 775-1908 us with all N faces.
 
 Prints Markdown tables. Run: ``python benchmarks/bench_control.py`` (``--quick``: a smoke run
 at a coarse BEM resolution; ``--nd 5 6``: only the harmonic 5-D / 6-D fields, see
@@ -316,7 +320,12 @@ def _seams(paths: list[str], m: int = 300) -> None:
     the angle between ``Q_n`` at ``u_j = b -+ 1e-9 (b_2 - b_0)`` (continuous field: ~1e-7 deg).
     Gamma_delta end: 4,000 points per level ``q`` (random rounded corners, order 1..N), the
     count of ``Q_n . e_n <= 0`` and the minimum of ``V1n`` (harmonic, >= 0 in the band).
-    Prints two Markdown tables.
+    Prints two Markdown tables. Face seams, median / 90 % / max [deg], before -> after the
+    face blend (session 5, the same pickles: 4-D box, 4-D ellipsoid, 5-D box, 6-D ur5 box):
+    0.69 / 1.0 / 1.7, 0.04 / 0.13 / 0.28, 0.76 / 2.5 / 9.9, 4.5 / 15 / 99 -> 0 / 8.5e-7 /
+    <= 3.3e-6 for all four (the 1e-9 step); piece breaks and the Gamma_delta end unchanged
+    (6-D box: 39 -> 38 of 4000 points with ``Q_n . e_n <= 0`` on Gamma_delta, 24 -> 24 at
+    0.8 delta).
     """
     import math
     import pickle

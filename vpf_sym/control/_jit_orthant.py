@@ -15,7 +15,10 @@ The same arithmetic as ``NdSpatialBandField._sample1`` of :mod:`~vpf_sym.control
   the value, the ``N - 1`` slot derivatives and ``d/ds`` (the numeric path contracts slot 0
   first: the two differ by the rounding of the summation order only, ~1e-16 relative);
   ``F2`` (``V2n``) the same with value rows only;
-* ``grad V1n = F_s s' e + sum_t F_t (g_t sg)``, ``Q_n = -grad / |grad|`` (``e`` if
+* ``grad V1n = F_s s' e + sum_t F_t (g_t sg)``, blended over the faces near a face seam
+  (``sum_k a_k grad_k / sum_k a_k``, :func:`~vpf_sym.control._orthant_chart.blend_weights`,
+  faces in increasing order, the chosen one's stencils kept for ``V2n``),
+  ``Q_n = -grad / |grad|`` (``e`` if
   ``|grad| <= 1e-12``), ``V2n`` clipped to [0, 1] inside ``(delta_d, delta)``, ``V2t``;
 * the N-D LAC of ``_NdLacMixin._lac_eval``: ``Q_t`` (projected goal or skew) and the
   kernel-smoothed partition ``chi_T`` at the foot point ``x - max(q, 0) Q_n``.
@@ -39,7 +42,10 @@ import math
 import numba as nb
 import numpy as np
 
+from vpf_sym.control._orthant_chart import BLEND  # a compile-time constant of the kernels
+
 _NF = 9  # scalars at the head of fgeo
+
 
 
 @nb.njit(cache=True)
@@ -164,6 +170,80 @@ def _gather(Ff, offs, wl, wd, val, der, two):
             der[node] = f0 * d0 + f1 * d1 + f2 * d2 + f3 * d3
 
 
+@nb.njit(cache=True)
+def _blend(wk, wmax):
+    """``_orthant_chart.blend_weight1``: weight of a face that is not the chosen one."""
+    if wk <= 0:
+        return 0.0
+    t = min(max((wk / max(wmax, 1e-300) - (1.0 - BLEND)) / BLEND, 0.0), 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+@nb.njit(cache=True)
+def _slots(i, box, w, y, S, L, br, cells, start, W, dW, gj, gi, jax):
+    """Face ``i``'s slot stencils (first node, weights, d/du weights) and chart gradients
+    into the given buffers."""
+    n = len(w)
+    wi = max(w[i], 1e-300)
+    for t in range(n - 1):
+        j = t if t < i else t + 1
+        jax[t] = j
+        if not box:
+            u = w[j] / wi
+            gj[t], gi[t] = 1.0 / wi / S[j], -w[j] / wi**2 / S[i]
+            if wi**2 == 0.0:  # at the centre (|x - c| < ~1e-154): no chart gradient
+                gj[t], gi[t] = 0.0, 0.0
+        elif w[j] > 0:
+            den = w[j] ** 2 + wi**2
+            u = y[j] + L * math.atan2(w[j], wi)
+            gj[t], gi[t] = (L * wi / den, -L * w[j] / den) if den > 0 else (0.0, 0.0)
+        else:
+            u, gj[t], gi[t] = y[j], 1.0, 0.0
+        b0, b1, b2 = br[3 * j], br[3 * j + 1], br[3 * j + 2]
+        u = min(max(u, b0), b2)
+        k = 1 if u >= b1 else 0
+        bk = b1 if k else b0
+        cl = cells[2 * j + k]
+        h = ((b2 - b1) if k else (b1 - b0)) / cl
+        loc = (u - bk) / h
+        j0 = min(max(math.floor(loc) - 1, 0), cl - 3)
+        _weights(loc - j0 - 1, W[t], dW[t])
+        for r in range(4):
+            dW[t, r] = dW[t, r] / h
+        start[t] = j0 + (cells[2 * j] if k else 0)
+
+
+@nb.njit(cache=True)
+def _face_grad(i, F1, start, W, dW, gj, gi, jax, iq, wq, dwq, ds_dq, e, sg, nmax, offs, val,
+               sd, der, grad):
+    """Face ``i``'s ``V1n`` (returned) and ``grad V1n`` (into ``grad``) from its slot
+    stencils: the ``4^N`` block contracted level axis first, then the slots last to first."""
+    n = len(e)
+    d1 = n - 1
+    _offsets(i, start, nmax, F1.shape[1], F1.shape[2], iq, offs)
+    _gather(F1.ravel(), offs, wq, dwq, val, sd, True)
+    size = 4**d1
+    for t in range(d1 - 1, -1, -1):  # contract slot t (the last remaining axis), in place
+        size //= 4
+        for g in range(size):
+            b = 4 * g
+            a0, a1, a2, a3 = val[b], val[b + 1], val[b + 2], val[b + 3]
+            der[t, g] = a0 * dW[t, 0] + a1 * dW[t, 1] + a2 * dW[t, 2] + a3 * dW[t, 3]
+            val[g] = a0 * W[t, 0] + a1 * W[t, 1] + a2 * W[t, 2] + a3 * W[t, 3]
+            sd[g] = (sd[b] * W[t, 0] + sd[b + 1] * W[t, 1] + sd[b + 2] * W[t, 2]
+                     + sd[b + 3] * W[t, 3])
+            for tt in range(t + 1, d1):
+                der[tt, g] = (der[tt, b] * W[t, 0] + der[tt, b + 1] * W[t, 1]
+                              + der[tt, b + 2] * W[t, 2] + der[tt, b + 3] * W[t, 3])
+    k0 = sd[0] * ds_dq
+    for kk in range(n):
+        grad[kk] = k0 * e[kk]
+    for t in range(d1):
+        grad[jax[t]] += der[t, 0] * gj[t] * sg[jax[t]]
+        grad[i] += der[t, 0] * gi[t] * sg[i]
+    return val[0]
+
+
 @nb.njit(cache=True, error_model="numpy")
 def sample1(x, fgeo, igeo, F1, F2, lac_pts, lac_lab, lac_vec, lac_mat):
     """One point ``x`` (N,): ``[q, V1n, V2n, V2t, chi_T, e_n, Q_n, Q_t]`` (3 N + 5,); see the
@@ -212,7 +292,6 @@ def sample1(x, fgeo, igeo, F1, F2, lac_pts, lac_lab, lac_vec, lac_mat):
     for t in range(1, n):
         if w[t] > w[i]:
             i = t
-    wi = max(w[i], 1e-300)
     d1 = n - 1
     start = np.empty(d1, np.int64)
     W = np.empty((d1, 4))
@@ -220,32 +299,7 @@ def sample1(x, fgeo, igeo, F1, F2, lac_pts, lac_lab, lac_vec, lac_mat):
     gj = np.empty(d1)  # d u_slot / d z_j (tangent axis j of the slot)
     gi = np.empty(d1)  # d u_slot / d z_i (face axis)
     jax = np.empty(d1, np.int64)
-    for t in range(d1):
-        j = t if t < i else t + 1
-        jax[t] = j
-        if not box:
-            u = w[j] / wi
-            gj[t], gi[t] = 1.0 / wi / S[j], -w[j] / wi**2 / S[i]
-            if wi**2 == 0.0:  # at the centre (|x - c| < ~1e-154): no chart gradient
-                gj[t], gi[t] = 0.0, 0.0
-        elif w[j] > 0:
-            den = w[j] ** 2 + wi**2
-            u = y[j] + L * math.atan2(w[j], wi)
-            gj[t], gi[t] = (L * wi / den, -L * w[j] / den) if den > 0 else (0.0, 0.0)
-        else:
-            u, gj[t], gi[t] = y[j], 1.0, 0.0
-        b0, b1, b2 = br[3 * j], br[3 * j + 1], br[3 * j + 2]
-        u = min(max(u, b0), b2)
-        k = 1 if u >= b1 else 0
-        bk = b1 if k else b0
-        cl = cells[2 * j + k]
-        h = ((b2 - b1) if k else (b1 - b0)) / cl
-        loc = (u - bk) / h
-        j0 = min(max(math.floor(loc) - 1, 0), cl - 3)
-        _weights(loc - j0 - 1, W[t], dW[t])
-        for r in range(4):
-            dW[t, r] = dW[t, r] / h
-        start[t] = j0 + (cells[2 * j] if k else 0)
+    _slots(i, box, w, y, S, L, br, cells, start, W, dW, gj, gi, jax)
     # V1n: value, slot derivatives and d/ds of the tensor cubic (level axis first)
     s, ds_dq = _qmap(q, 0.0, delta, kappa1)
     nq = F1.shape[2]
@@ -259,29 +313,37 @@ def sample1(x, fgeo, igeo, F1, F2, lac_pts, lac_lab, lac_vec, lac_mat):
     val, sd = np.empty(m), np.empty(m)
     der = np.empty((d1, max(m // 4, 1)))
     offs = np.empty(m, np.int64)
-    _offsets(i, start, nmax, F1.shape[1], nq, iq, offs)
-    _gather(F1.ravel(), offs, wq, dwq, val, sd, True)
-    size = m
-    for t in range(d1 - 1, -1, -1):  # contract slot t (the last remaining axis), in place
-        size //= 4
-        for g in range(size):
-            b = 4 * g
-            a0, a1, a2, a3 = val[b], val[b + 1], val[b + 2], val[b + 3]
-            der[t, g] = a0 * dW[t, 0] + a1 * dW[t, 1] + a2 * dW[t, 2] + a3 * dW[t, 3]
-            val[g] = a0 * W[t, 0] + a1 * W[t, 1] + a2 * W[t, 2] + a3 * W[t, 3]
-            sd[g] = (sd[b] * W[t, 0] + sd[b + 1] * W[t, 1] + sd[b + 2] * W[t, 2]
-                     + sd[b + 3] * W[t, 3])
-            for tt in range(t + 1, d1):
-                der[tt, g] = (der[tt, b] * W[t, 0] + der[tt, b + 1] * W[t, 1]
-                              + der[tt, b + 2] * W[t, 2] + der[tt, b + 3] * W[t, 3])
-    v1 = val[0]
-    k0 = sd[0] * ds_dq
     grad = np.empty(n)
-    for kk in range(n):
-        grad[kk] = k0 * e[kk]
-    for t in range(d1):
-        grad[jax[t]] += der[t, 0] * gj[t] * sg[jax[t]]
-        grad[i] += der[t, 0] * gi[t] * sg[i]
+    v1 = _face_grad(i, F1, start, W, dW, gj, gi, jax, iq, wq, dwq, ds_dq, e, sg, nmax,
+                    offs, val, sd, der, grad)
+    # face seams: partition of unity over the faces (_orthant_chart.blend_weights)
+    asum = 1.0
+    for k in range(n):
+        if k != i and _blend(w[k], w[i]) > 0:
+            asum = -1.0
+    if asum < 0:
+        tot = np.zeros(n)
+        gk = np.empty(n)
+        asum = 0.0
+        startk = np.empty(d1, np.int64)
+        Wk, dWk = np.empty((d1, 4)), np.empty((d1, 4))
+        gjk, gik, jaxk = np.empty(d1), np.empty(d1), np.empty(d1, np.int64)
+        for k in range(n):
+            if k == i:
+                for kk in range(n):
+                    tot[kk] += grad[kk]
+                asum += 1.0
+                continue
+            ak = _blend(w[k], w[i])
+            if ak > 0:
+                _slots(k, box, w, y, S, L, br, cells, startk, Wk, dWk, gjk, gik, jaxk)
+                _face_grad(k, F1, startk, Wk, dWk, gjk, gik, jaxk, iq, wq, dwq, ds_dq, e,
+                           sg, nmax, offs, val, sd, der, gk)
+                for kk in range(n):
+                    tot[kk] += ak * gk[kk]
+                asum += ak
+        for kk in range(n):
+            grad[kk] = tot[kk] / asum
     gn = 0.0
     for kk in range(n):
         gn += grad[kk] * grad[kk]

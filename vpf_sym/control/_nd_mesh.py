@@ -62,7 +62,9 @@ MIRROR_DEFAULT = {5: True, 6: False}  # mirrored boxes harmonic by default (band
 # max ~100 deg; piece breaks 2.5 / 13 / ~60 deg) and points inward (Q_n . e_n < 0) at 24 of
 # 4000 points at 0.8 delta near 6-axis corners and 39 of 4000 on Gamma_delta (session 5,
 # `bench_control.py --seams`): the distance field (Q_n = e_n, continuous) is the safer
-# default until the chart interpolates seam-consistently. build_nd_field builds it on request
+# default until the chart interpolates seam-consistently (face seams: blended since, jumps
+# <= 3.3e-6 deg; piece breaks and the Gamma_delta end: not yet). build_nd_field builds it on
+# request
 
 
 def mirrored(region: Region) -> bool:

@@ -6,6 +6,24 @@ See :mod:`~vpf_sym.control._spatial_nd` for the construction: points are folded 
 rays ``u_j = v_j / v_i``) with analytic gradients, and back the point ``X(i, u, q)``. Each
 spatial axis has two pieces of uniform nodes; stencils stay inside a piece.
 
+Face seams (issue #4). Two faces' tangential interpolants meet at ``w_i = w_j`` with equal
+values (~1e-14) but different slopes along ``e_i - e_j`` (6-D box: ``Q_n`` jumps up to ~100
+deg). The gradient is therefore a partition of unity over the faces,
+``grad = sum_k a_k grad_k / sum_k a_k`` with ``a_k = smoothstep((w_k / w_max - (1 - BLEND))
+/ BLEND)`` (:func:`blend_weights`; ``a_i = 1`` for the chosen face, 0 for ``w_k <= 0``) and
+``grad_k`` face ``k``'s table gradient at the point (coordinates beyond face ``k``'s chart
+clipped to its end by the stencils). It is symmetric in the faces tied at a seam, so
+continuous there; where ``w_k / w_max <= 1 - BLEND`` for every ``k != i`` only face ``i``
+enters and the gradient is the one-face one bit for bit. ``V1n`` and ``V2n`` values stay the
+chosen face's (already continuous at the seams to ~1e-14: blending them would change the
+values the build checks and the export compares for no gain). Measured (``bench_control.py
+--seams``, 300 seam points each, 4-D box / ellipsoid, 5-D box, 6-D ur5 box): jumps median /
+max 0.69 / 1.7, 0.04 / 0.28, 0.76 / 9.9, 4.5 / 99 deg before, <= 3.3e-6 deg after (the
+benchmark's 1e-9 step); ``Q_n`` against a direct BEM evaluation where the blend moves it:
+median 0.36 -> 0.25 deg (4-D box), 1.03 -> 0.93 (5-D), 7.7 -> 6.6 (6-D) (helper E's
+prototype, which this equals to rounding). Cost: one more face evaluation per blended face
+(compiled 6-D sample 33 us, 48 us with two faces, ~100 us with all six).
+
 :func:`sample1_compiled` is the control loop's one-point ``sample`` of a field on this chart,
 the compiled kernel of :mod:`._jit_orthant` (same arithmetic as
 ``NdSpatialBandField._sample1``, 10-15x faster at N = 5, 6); it returns None where numba is
@@ -26,6 +44,9 @@ from vpf_sym.control._grid import _weights
 from vpf_sym.control.fields import C_V1N, FieldSample
 from vpf_sym.control.obstacles import Region
 
+BLEND = 0.1  # width of the face-blend layer in w_k / w_max (module docstring; helper E's
+# prototype: face-seam jumps <= 2e-6 deg at 4-6-D, Q_n against the direct BEM unchanged or
+# slightly better at the moved points)
 JIT_ENV = "VPF_SYM_JIT"  # "0": Python paths only (as for the BEM kernels, bem._fareval)
 _KERNEL: list = []  # the imported kernel module (or None), resolved on first use
 
@@ -60,20 +81,21 @@ class OrthantChart:
         return np.concatenate([b[0] + (b[1] - b[0]) * np.arange(c[0]) / c[0],
                                b[1] + (b[2] - b[1]) * np.arange(c[1] + 1) / c[1]])
 
-    def coords(self, z: np.ndarray):
-        """Face (m,), chart coordinates ``u`` (m, N-1) and ``grad_z u`` (m, N-1, N) of
-        folded points ``z`` (m, N) (``z >= c``)."""
+    def weights(self, z: np.ndarray) -> np.ndarray:
+        """Face weights ``w`` (m, N) of folded points ``z`` (m, N): boxes ``z - min(z, hi)``,
+        ellipsoids ``(z - c) / S``; the face is their first maximum."""
+        return z - np.minimum(z, self.hi) if self.kind == "box" else (z - self.c) / self.S
+
+    def coords(self, z: np.ndarray, face: np.ndarray | None = None):
+        """Face (m,), chart coordinates ``u`` (m, N-1), ``grad_z u`` (m, N-1, N) and the
+        tangent axes (m, N-1) of folded points ``z`` (m, N) (``z >= c``); ``face`` (m,)
+        imposes the face (default: the first maximum of :meth:`weights`)."""
         m, n = z.shape
         r = np.arange(m)
-        if self.kind == "box":
-            y = np.minimum(z, self.hi)
-            w = z - y
-            i = np.argmax(w, axis=1)
-            wi = np.maximum(w[r, i], 1e-300)
-        else:
-            w = (z - self.c) / self.S
-            i = np.argmax(w, axis=1)
-            wi = np.maximum(w[r, i], 1e-300)
+        w = self.weights(z)
+        y = np.minimum(z, self.hi)
+        i = np.argmax(w, axis=1) if face is None else np.asarray(face)
+        wi = np.maximum(w[r, i], 1e-300)
         base = np.arange(n - 1)
         cols = base[None] + (base[None] >= i[:, None])  # (m, N-1) tangent axes
         wj = np.take_along_axis(w, cols, axis=1)
@@ -121,6 +143,25 @@ class OrthantChart:
             above = self.region.signed_distance(self.c + mid[:, None] * d) > q
             hi, lo = np.where(above, mid, hi), np.where(above, lo, mid)
         return self.c + (0.5 * (lo + hi))[:, None] * d
+
+
+def blend_weights(w: np.ndarray, face: np.ndarray) -> np.ndarray:
+    """Partition-of-unity weights ``a`` (m, N) of the faces (module docstring) from the face
+    weights ``w`` (m, N) and the chosen face (m,): ``a_face = 1``."""
+    m = len(w)
+    wmax = np.maximum(w[np.arange(m), face], 1e-300)
+    t = np.clip((w / wmax[:, None] - (1.0 - BLEND)) / BLEND, 0.0, 1.0)
+    a = np.where(w > 0, t * t * (3.0 - 2.0 * t), 0.0)
+    a[np.arange(m), face] = 1.0
+    return a
+
+
+def blend_weight1(wk: float, wmax: float) -> float:
+    """Scalar weight of one face with weight ``wk`` (not the chosen face)."""
+    if wk <= 0:
+        return 0.0
+    t = min(max((wk / max(wmax, 1e-300) - (1.0 - BLEND)) / BLEND, 0.0), 1.0)
+    return t * t * (3.0 - 2.0 * t)
 
 
 def _stencils(ch: OrthantChart, ax: np.ndarray, u: np.ndarray):

@@ -83,7 +83,11 @@ reaches (error 1.6e-3, no penetration, 4 s); SPF stalls (error 1.49, clearance 0
 penetration) on a chart-face seam, where the table's ``Q_n`` is not continuous (the faces'
 tangential interpolants differ: jump median 3.3 deg, max 139 deg at 300 seam points; V1n is
 continuous to 1e-14): at the default rtol 1e-8 DOP853 chatters there for > 15 min, at 1e-4
-it ends in ~80 s (the distance field: 1 s). Build times (load 3-8 on 2 cores, compiled N-D
+it ends in ~80 s (the distance field: 1 s). Those runs predate the face blend of the
+gradient (session 5, issue #4, :mod:`._orthant_chart` docstring: a partition of unity over
+the faces within ``w_k / w_max > 1 - BLEND``), which makes ``Q_n`` continuous across the face
+seams (the flat/arc piece breaks and the Gamma_delta end are not blended); the loop has not
+been re-run since. Build times (load 3-8 on 2 cores, compiled N-D
 BEM): 5-D ellipsoid ~0.5-2 min, 5-D box ~1-4 min (mirror solve; 26 s for MIRROR_H[5] =
 0.8), 6-D ellipsoid ~0.5-3 min (37 s at load ~1, session 5), 6-D box ~2-3 min (114 s at
 load 1-2.7, 163 s at load 2.2-4.6).
@@ -116,6 +120,8 @@ from vpf_sym.control._nd_table import _repair, _table  # noqa: F401 (tests use S
 from vpf_sym.control._orthant_chart import (
     OrthantChart,
     _interp,
+    blend_weight1,
+    blend_weights,
     level_start1,
     sample1_compiled,
 )
@@ -183,11 +189,31 @@ class NdSpatialBandField(_NdLacMixin, BandField):
         q = d - self.rho
         c = self.chart.c
         sg = np.where(x >= c, 1.0, -1.0)
-        face, u, gu, cols = self.chart.coords(c + np.abs(x - c))
+        z = c + np.abs(x - c)
+        face, u, gu, cols = self.chart.coords(z)
         s, ds_dq = _qmap(q, 0.0, self.delta, self.kappa1)
         v1, du, dsv = _interp(self.F1, self.chart, face, u, cols, s)
-        grad_z = np.einsum("mt,mtk->mk", du, gu)
-        grad = (dsv * ds_dq)[:, None] * e + sg * grad_z
+        grad = (dsv * ds_dq)[:, None] * e + sg * np.einsum("mt,mtk->mk", du, gu)
+        # face seams: partition of unity over the faces (_orthant_chart docstring)
+        a = blend_weights(self.chart.weights(z), face)
+        if np.any(a.sum(axis=1) > 1.0):
+            tot, asum = np.zeros_like(grad), np.zeros(len(x))
+            for k in range(self.dim):
+                on = np.flatnonzero(a[:, k] > 0)
+                if len(on) == 0:
+                    continue
+                gk = grad[on]
+                other = on[face[on] != k]
+                if len(other):
+                    fk = np.full(len(other), k)
+                    _, uk, guk, ck = self.chart.coords(z[other], fk)
+                    _, duk, dsk = _interp(self.F1, self.chart, fk, uk, ck, s[other])
+                    gk[face[on] != k] = ((dsk * ds_dq[other])[:, None] * e[other]
+                                         + sg[other] * np.einsum("mt,mtk->mk", duk, guk))
+                tot[on] += a[on, k][:, None] * gk
+                asum[on] += a[on, k]
+            blend = asum > 1.0
+            grad = np.where(blend[:, None], tot / asum[:, None], grad)
         return q, e, face, u, cols, v1, grad
 
     def V1n(self, x) -> np.ndarray:
@@ -220,26 +246,11 @@ class NdSpatialBandField(_NdLacMixin, BandField):
     def _axes_list(self) -> list[float]:
         return list(self.region.semi_axes)  # type: ignore[attr-defined]
 
-    def _sample1(self, x: np.ndarray) -> FieldSample:
-        """One point (1, N), the control loop's case: :meth:`sample` with scalar chart and
-        stencil arithmetic and one ``einsum`` for the value and all derivatives."""
-        c, hi, S, br, cells, F1, F2, abc = self._lists()
+    def _face_slots(self, i: int, w: list, y: list):
+        """Face ``i``'s slot slices, slot weight rows (value, d/du) and chart gradients
+        ``G`` (N - 1 lists of N) at one point with face weights ``w`` (boxes: ``y``)."""
+        c, hi, S, br, cells = self._lists()[:5]
         n, box, L = self.dim, self.chart.kind == "box", self.chart.L
-        xl = x[0].tolist()
-        sg = [1.0 if xl[t] >= c[t] else -1.0 for t in range(n)]
-        z = [c[t] + abs(xl[t] - c[t]) for t in range(n)]
-        y = [min(z[t], hi[t]) for t in range(n)]
-        w = [z[t] - y[t] for t in range(n)] if box else [(z[t] - c[t]) / S[t] for t in range(n)]
-        if box and any(v > 0 for v in w):  # outside the box: q_n, e_n from w = z - clip(z)
-            dist = math.sqrt(sum(v * v for v in w))
-            q, e = dist - self.rho, np.array([sg[t] * w[t] / dist for t in range(n)])
-        elif box:
-            d, _, en = self.region.closest(x)
-            q, e = float(d[0]) - self.rho, en[0]
-        else:
-            q, el = ellipsoid_nearest1([xl[t] - c[t] for t in range(n)], self._axes_list())
-            e = np.asarray(el)
-        i = max(range(n), key=w.__getitem__)
         wi = max(w[i], 1e-300)
         sl: list = [i]
         W2, G = [], []
@@ -267,18 +278,62 @@ class NdSpatialBandField(_NdLacMixin, BandField):
             sl.append(slice(start, start + 4))
             W2.append(np.array([wt, [v / h for v in dwt]]))
             G.append(g)
+        return sl, W2, G
+
+    def _face_grad(self, R: np.ndarray, ds_dq: float, e: np.ndarray, G: list,
+                   sg: list) -> np.ndarray:
+        """``grad V1n = F_s s' e + sum_t F_t (g_t sg)`` from one face's contraction ``R``."""
+        n = self.dim
+        der = [float(R[1 << (n - 1 - t)]) for t in range(n)]  # one derivative per axis
+        grad = (der[-1] * ds_dq) * e
+        for t in range(n - 1):
+            grad += der[t] * np.asarray(G[t]) * np.asarray(sg)
+        return grad
+
+    def _sample1(self, x: np.ndarray) -> FieldSample:
+        """One point (1, N), the control loop's case: :meth:`sample` with scalar chart and
+        stencil arithmetic and one ``einsum`` for the value and all derivatives."""
+        c, hi, S, br, cells, F1, F2, abc = self._lists()
+        n, box = self.dim, self.chart.kind == "box"
+        xl = x[0].tolist()
+        sg = [1.0 if xl[t] >= c[t] else -1.0 for t in range(n)]
+        z = [c[t] + abs(xl[t] - c[t]) for t in range(n)]
+        y = [min(z[t], hi[t]) for t in range(n)]
+        w = [z[t] - y[t] for t in range(n)] if box else [(z[t] - c[t]) / S[t] for t in range(n)]
+        if box and any(v > 0 for v in w):  # outside the box: q_n, e_n from w = z - clip(z)
+            dist = math.sqrt(sum(v * v for v in w))
+            q, e = dist - self.rho, np.array([sg[t] * w[t] / dist for t in range(n)])
+        elif box:
+            d, _, en = self.region.closest(x)
+            q, e = float(d[0]) - self.rho, en[0]
+        else:
+            q, el = ellipsoid_nearest1([xl[t] - c[t] for t in range(n)], self._axes_list())
+            e = np.asarray(el)
+        i = max(range(n), key=w.__getitem__)
+        sl, W2, G = self._face_slots(i, w, y)
         s, ds_dq = _qmap1(q, 0.0, self.delta, self.kappa1)
         nq = F1.shape[-1]
         us = s * (nq - 1)
         iq = level_start1(us, nq)
         wq, dwq = _weights1(us - iq - 1)
-        W2.append(np.array([wq, [v * (nq - 1) for v in dwq]]))
-        R = _contract(F1[tuple(sl) + (slice(iq, iq + 4),)], W2).ravel()
+        Wq = np.array([wq, [v * (nq - 1) for v in dwq]])
+        R = _contract(F1[tuple(sl) + (slice(iq, iq + 4),)], W2 + [Wq]).ravel()
         v1 = float(R[0])
-        der = [float(R[1 << (n - 1 - t)]) for t in range(n)]  # one derivative per axis
-        grad = (der[-1] * ds_dq) * e
-        for t in range(n - 1):
-            grad += der[t] * np.asarray(G[t]) * np.asarray(sg)
+        grad = self._face_grad(R, ds_dq, e, G, sg)
+        # face seams: partition of unity over the faces (_orthant_chart docstring)
+        ak = [0.0 if k == i else blend_weight1(w[k], w[i]) for k in range(n)]
+        if any(a > 0 for a in ak):
+            tot, asum = np.zeros(n), 0.0
+            for k in range(n):
+                if k == i:
+                    tot += grad
+                    asum += 1.0
+                elif ak[k] > 0:
+                    slk, W2k, Gk = self._face_slots(k, w, y)
+                    Rk = _contract(F1[tuple(slk) + (slice(iq, iq + 4),)], W2k + [Wq]).ravel()
+                    tot += ak[k] * self._face_grad(Rk, ds_dq, e, Gk, sg)
+                    asum += ak[k]
+            grad = tot / asum
         gn = float(np.sqrt(grad @ grad))
         Qn = (-grad / gn if gn > 1e-12 else e)[None]
         if q <= self.delta_d:
@@ -290,7 +345,7 @@ class NdSpatialBandField(_NdLacMixin, BandField):
             nq2 = F2.shape[-1]
             us2 = s2 * (nq2 - 1)
             iq2 = level_start1(us2, nq2)
-            ws = [m[0] for m in W2[:-1]] + [np.array(_weights1(us2 - iq2 - 1)[0])]
+            ws = [m[0] for m in W2] + [np.array(_weights1(us2 - iq2 - 1)[0])]
             blk2 = F2[tuple(sl) + (slice(iq2, iq2 + 4),)]
             v2 = float(_contract(blk2, [w[None] for w in ws]).ravel()[0])
             v2 = min(max(v2, 0.0), 1.0)

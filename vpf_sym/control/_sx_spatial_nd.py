@@ -17,7 +17,11 @@ Mirrors, operation for operation, ``NdSpatialBandField._sample1`` (the single-po
   coordinate ``_qmap1`` and the level stencil;
 * the tensor cubic Lagrange interpolation of the table ``F1`` (``V1n``; value and the ``N``
   first derivatives) and ``F2`` (``V2n``, value), the unfold
-  ``grad V1n = F_s s' e + sum_t F_t (g_t * sg)``, ``Q_n = -grad / |grad|`` and the N-D LAC
+  ``grad V1n = F_s s' e + sum_t F_t (g_t * sg)``, blended over the faces near a face seam
+  (:func:`~vpf_sym.control._orthant_chart.blend_weights`: every face ``k`` is looked up as a
+  constant, the chosen face's value and gradient picked from them, so ``N`` lookups of
+  ``F1`` instead of one: the lean 6-D graph has 3.8x the instructions, 334k against 88k),
+  ``Q_n = -grad / |grad|`` and the N-D LAC
   (:func:`~vpf_sym.control._sx_fields.nd_lac`, foot point along ``Q_n`` as the numeric
   ``_lac_eval``).
 
@@ -50,6 +54,7 @@ from types import SimpleNamespace
 import casadi as ca
 import numpy as np
 
+from vpf_sym.control._orthant_chart import BLEND
 from vpf_sym.control._sx_fields import (
     SymbolicUnsupportedError,
     _box_closest,
@@ -218,6 +223,48 @@ def _contract(rows: list, W: list, dW: list | None):
     return got["v"], [got[t] for t in range(d1)], got["s"]
 
 
+def _blend(wk, wmax):
+    """SX :func:`~vpf_sym.control._orthant_chart.blend_weight1`."""
+    t = clip((wk / ca.fmax(wmax, 1e-300) - (1.0 - BLEND)) / BLEND, 0.0, 1.0)
+    return ca.if_else(wk > 0, t * t * (3.0 - 2.0 * t), 0.0)
+
+
+def _face_slots(i, box, w, y, S, L, br, cells):
+    """Face ``i``'s (SX, or a constant) slot starts, slot weights, d/du weights and chart
+    gradients ``G`` (N - 1 lists of N), as ``_sample1``'s ``_face_slots``."""
+    n = len(w)
+    wi = ca.fmax(_pick(i, w), 1e-300)
+    S_i = select(i, S)
+    per_axis = [_axis_terms(box, w, y, wi, S, S_i, L, j) for j in range(n)]
+    starts, W, dW, G = [], [], [], []
+    for t in range(n - 1):
+        up = i <= t  # slot t holds axis t + 1 from the face axis on
+        u_t, gj, gi = (ca.if_else(up, per_axis[t + 1][r], per_axis[t][r]) for r in range(3))
+        j_t = ca.if_else(up, float(t + 1), float(t))
+        G.append([ca.if_else(j_t == k, gj, ca.if_else(i == k, gi, 0.0)) for k in range(n)])
+        st, ws, dws = _slot_stencil(br, cells, up, t, u_t)
+        starts.append(st)
+        W.append(ws)
+        dW.append(dws)
+    return starts, W, dW, G
+
+
+def _face_grad(i, box, w, y, S, L, br, cells, sg, e, ds_dq, table, iq, wrows):
+    """Face ``i``'s ``V1n`` and ``grad V1n`` (N list), as ``_sample1``'s ``_face_grad``."""
+    n = len(w)
+    starts, W, dW, G = _face_slots(i, box, w, y, S, L, br, cells)
+    rows = table.level_rows(i, starts, iq, wrows)
+    v1, der, dsv = _contract(rows, W, dW)
+    k0 = dsv * ds_dq
+    grad = []
+    for kk in range(n):
+        g = k0 * e[kk]
+        for t in range(n - 1):
+            g = g + der[t] * G[t][kk] * sg[kk]
+        grad.append(g)
+    return v1, grad
+
+
 def nd_spatial_sample(fld, x, tag: str) -> SimpleNamespace:
     """``NdSpatialBandField._sample1`` (N-D box or ellipsoid, dense table) at one point ``x``
     (N,) SX: ``q``, ``Qn``, ``V2n``, ``V2t``, ``Qt``, ``chi_T``, ``eta`` (module docstring).
@@ -262,33 +309,36 @@ def nd_spatial_sample(fld, x, tag: str) -> SimpleNamespace:
         q, e = ellipsoid_closest(fld.region, x)
     i = _first_argmax(w)
     wi = ca.fmax(_pick(i, w), 1e-300)
-    S_i = select(i, S)
-    per_axis = [_axis_terms(box, w, y, wi, S, S_i, L, j) for j in range(n)]
-    starts, W, dW, G = [], [], [], []
-    for t in range(n - 1):
-        up = i <= t  # slot t holds axis t + 1 from the face axis on
-        u_t, gj, gi = (ca.if_else(up, per_axis[t + 1][r], per_axis[t][r]) for r in range(3))
-        j_t = ca.if_else(up, float(t + 1), float(t))
-        G.append([ca.if_else(j_t == k, gj, ca.if_else(i == k, gi, 0.0)) for k in range(n)])
-        st, ws, dws = _slot_stencil(br, cells, up, t, u_t)
-        starts.append(st)
-        W.append(ws)
-        dW.append(dws)
     s, ds_dq = _qmap1(q, 0.0, delta, float(fld.kappa1))
     t1 = _table_of(fld.F1, nmax, f"{tag}_v1n", n)
     nq = t1.nq
     us = s * (nq - 1)
     iq = _level_start(us, nq)
     wq, dwq = _weights1(us - iq - 1)
-    rows = t1.level_rows(i, starts, iq, [wq, [v * (nq - 1) for v in dwq]])
-    v1, der, dsv = _contract(rows, W, dW)
-    k0 = dsv * ds_dq
-    grad = []
-    for kk in range(n):
-        g = k0 * e[kk]
-        for t in range(n - 1):
-            g = g + der[t] * G[t][kk] * sg[kk]
-        grad.append(g)
+    wrows = [wq, [v * (nq - 1) for v in dwq]]
+    geo = (box, w, y, S, L, br, cells, sg, e, ds_dq, t1, iq, wrows)
+    # face seams: partition of unity over the faces (_orthant_chart.blend_weights). Each face
+    # k is a constant here (its slot axes known, one table lookup each); the chosen face's
+    # value and gradient are picked from them (the same arithmetic as the numeric paths'
+    # face-i evaluation); a_k = 0 (no face-k term) away from the layers.
+    v1 = ca.SX(0.0)
+    gi_, gk_ = [ca.SX(0.0)] * n, []
+    for k in range(n):
+        vk, gk = _face_grad(ca.SX(float(k)), *geo)[:2]
+        is_i = i == float(k)
+        v1 = ca.if_else(is_i, vk, v1)
+        gi_ = [ca.if_else(is_i, gk[r], gi_[r]) for r in range(n)]
+        gk_.append(gk)
+    tot, asum, anyk = [ca.SX(0.0)] * n, ca.SX(0.0), ca.SX(0.0)
+    for k in range(n):
+        is_i = i == float(k)
+        ak = ca.if_else(is_i, 0.0, _blend(w[k], wi))
+        anyk = ca.logic_or(anyk, ak > 0)
+        tot = [tot[r] + ca.if_else(is_i, gi_[r], ca.if_else(ak > 0, ak * gk_[k][r], 0.0))
+               for r in range(n)]
+        asum = asum + ca.if_else(is_i, 1.0, ak)
+    grad = [ca.if_else(anyk, tot[r] / asum, gi_[r]) for r in range(n)]
+    starts, W = _face_slots(i, box, w, y, S, L, br, cells)[:2]
     gn2 = grad[0] * grad[0]
     for kk in range(1, n):
         gn2 = gn2 + grad[kk] * grad[kk]

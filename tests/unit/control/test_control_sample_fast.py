@@ -8,7 +8,9 @@ on the first level, 0 on the last): every stencil choice, slot derivative and ta
 matters. The two paths read the same table, so where the values come from does not matter. Each
 field with no LAC, a projected-goal LAC and a skew LAC. Points: random band points, points on
 orthant folds (coordinates exactly on the centre planes, both signs), box corners (every
-tangent coordinate on the arc piece, face ties), level ends (Gamma, Gamma_delta_d, Gamma_delta
+tangent coordinate on the arc piece, face ties), face-seam layers (the face blend of ``Q_n``:
+points with one tangent coordinate at or near its chart end, others on the second piece, so
+several faces blend), level ends (Gamma, Gamma_delta_d, Gamma_delta
 exactly, beyond the band), box coordinates exactly on the break between the flat and the arc
 piece, and points inside the obstacle.
 """
@@ -114,6 +116,16 @@ def _points(fld, rng) -> dict[str, np.ndarray]:
     inside = _levels(fld, rng.uniform(-0.4, -0.01, 20) * DELTA, rng)
     pts = {"band": band, "folds": folds, "ends": ends, "inside": inside,
            "centre": c[None] + np.concatenate([1e-9 * np.eye(n), -1e-7 * np.eye(n)])}
+    seams = []  # face-seam layers (face blend of Q_n): one tangent coordinate near / at b2
+    ch = fld.chart
+    for k in range(30):
+        i = int(rng.integers(n))
+        cols = [j for j in range(n) if j != i]
+        u = np.array([rng.uniform(ch.breaks[j, 1], ch.breaks[j, 2]) for j in cols])
+        t = k % (n - 1)
+        u[t] = ch.breaks[cols[t], 2] * (1.0 - 0.1 * rng.uniform() * (k % 3 != 0))
+        seams.append(ch.points(i, u[None], float(rng.uniform(0.02, 0.98)) * DELTA)[0])
+    pts["seams"] = c + rng.choice([-1.0, 1.0], size=(30, n)) * (np.array(seams) - c)
     if fld.chart.kind == "box":  # corners: every tangent coordinate on the arc piece
         sgn = rng.choice([-1.0, 1.0], size=(30, n))
         r = fld.rho + rng.uniform(0.0, 1.1, 30)[:, None] * DELTA

@@ -164,7 +164,9 @@ def test_lean_files_compile_and_match_python(exported, band_states, c_controller
     body = np.frombuffer(data[8 + 8 * 4:], dtype="<f8")
     assert np.array_equal(body, np.concatenate([fld.F1.ravel(), fld.F2.ravel()]))
     c_bytes = (out / "vpf_controller.c").stat().st_size
-    assert c_bytes < 8 * entries  # the 144k values are not in the C code (~0.56 MB of C)
+    # the 144k values are not in the C code (~1.7 MB of C: one lookup per face for the face
+    # blend of Q_n; embedded as text they alone would take ~24 bytes each, 3.5 MB)
+    assert c_bytes < 2 * 8 * entries
     assert "vpf_init" in (out / "README.md").read_text()
     assert "int vpf_init(const char* path);" in (out / "vpf_controller.h").read_text()
     cfun = c_controller(so, 5, out / DATA_FILE)

@@ -1,0 +1,205 @@
+"""``Q_n`` of the N-D orthant table fields across the face seams (issue #4).
+
+Two faces' tangential interpolants meet at ``w_i = w_j`` (the end ``b2`` of the tangent
+axis's second piece); their slopes along ``e_i - e_j`` differ, so the one-face gradient jumps
+there (6-D box: up to ~100 deg). The gradient is now the face partition of unity of
+:func:`vpf_sym.control._orthant_chart.blend_weights`. Checked on 4-, 5- and 6-D boxes and
+ellipsoids on the production charts (``_spatial_nd._chart_and_maps``) with tables filled per
+face from a function of that face's chart coordinates (the faces' tables disagree at the seams
+by ~10 % of ``C``, far more than a BEM table's, so an unblended seam shows a jump of degrees):
+
+* one-sided limits at random face-seam points (``X(i, u, q)`` with one tangent coordinate at
+  ``b2 -+ h``) agree in all three numeric paths (batch, ``_sample1``, compiled kernel), and
+  the one-face gradient (the old code) does not;
+* away from the layers (``w_k / w_max <= 1 - BLEND`` for every ``k != i``) the gradient is
+  the one-face one bit for bit; inside them it is ``sum_k a_k grad_k / sum_k a_k`` with
+  ``grad_k`` recomputed here from ``OrthantChart.coords`` and ``_interp`` per face;
+* on Gamma the blend keeps ``Q_n = e_n`` (every face's gradient is along ``e_n`` there).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vpf_sym.control import _orthant_chart as O
+from vpf_sym.control import _spatial_nd as S
+from vpf_sym.control.fields import C_V1N
+from vpf_sym.control.obstacles import Box, Ellipsoid
+
+# Seam step h = 1e-9 of the axis range: the blended gradient is Lipschitz (cubic stencils,
+# chart gradients ~1 / delta, smoothstep slope 1.5 / BLEND), so the one-sided limits differ
+# by ~1e3 h |grad| ~ 1e-6 relative = ~6e-5 deg; the one-face jumps here are >= 0.1 deg.
+SEAM_H = 1e-9
+SEAM_TOL_DEG = 1e-3
+OLD_JUMP_DEG = 0.1  # the one-face gradient's median jump must exceed this (the test can fail)
+# Same formulas in the same order, summation order aside (test_control_sample_fast): 5e-13.
+PATH_TOL = 5e-13
+# On Gamma every face's tangential slopes vanish (constant end level): Q_n = e_n to rounding.
+HOPF_TOL = 1e-12
+DELTA, INNER = 0.3, 0.12
+FIELDS = {
+    "box4": Box((-0.2, -0.1, -0.15, -0.1), (0.2, 0.1, 0.15, 0.25), name="box4"),
+    "ellipsoid4": Ellipsoid((0.0, 0.1, 0.0, -0.1), (0.5, 0.4, 0.3, 0.45), name="e4"),
+    "box5": Box((-0.15,) * 5, (0.15, 0.2, 0.1, 0.15, 0.25), name="box5"),
+    "ellipsoid5": Ellipsoid((0.1, 0.0, -0.1, 0.2, 0.0), (0.5, 0.4, 0.45, 0.35, 0.3), name="e5"),
+    "box6": Box((-0.2,) * 6, (0.2, 0.2, 0.15, 0.2, 0.2, 0.25), name="box6"),
+}
+
+
+def _table(ch, nq: int, top: float, rng) -> np.ndarray:
+    """(N, nmax^(N-1), nq): ``top (1 - t) + 0.1 top sin(pi t) (sum_j p_j cos(3 u_j) + i)``
+    at face ``i``'s chart nodes and level ``t``; ends exact (``top``, 0)."""
+    n = ch.dim
+    nmax = int(ch.sizes.max())
+    t = np.linspace(0.0, 1.0, nq)
+    out = np.zeros((n, nmax ** (n - 1), nq))
+    p = rng.uniform(-1.0, 1.0, n)
+    for i in range(n):
+        cols = [j for j in range(n) if j != i]
+        blk = out[i].reshape((nmax,) * (n - 1) + (nq,))
+        grids = np.meshgrid(*[ch.nodes(j) for j in cols], indexing="ij")
+        bump = sum(p[k] * np.cos(3.0 * g) for k, g in enumerate(grids)) + 0.3 * i
+        sub = tuple(slice(0, int(ch.sizes[j])) for j in cols)
+        blk[sub] = top * (1.0 - t) + 0.1 * top * np.sin(np.pi * t) * bump[..., None]
+    return out
+
+
+@pytest.fixture(scope="module", params=sorted(FIELDS))
+def field(request) -> S.NdSpatialBandField:
+    return _build(request.param)
+
+
+def _build(name: str) -> S.NdSpatialBandField:
+    reg = FIELDS[name]
+    rho = 0.1 * DELTA if isinstance(reg, Box) else 0.0
+    ch, _, kappa = S._chart_and_maps(reg, DELTA, rho)
+    kappa += S.GRADING * DELTA
+    rng = np.random.default_rng(7)
+    return S.NdSpatialBandField(reg, DELTA, INNER, rho, ch, _table(ch, S.NQ, C_V1N, rng),
+                                _table(ch, S.NQ2, 1.0, rng), kappa, kappa + INNER, None, None)
+
+
+def _face_grad(fld, x: np.ndarray, face: np.ndarray) -> np.ndarray:
+    """Face ``face``'s table gradient (m, N) at ``x`` (m, N): the one-face formula."""
+    d, _, e = fld.region.closest(x)
+    c = fld.chart.c
+    sg = np.where(x >= c, 1.0, -1.0)
+    _, u, gu, cols = fld.chart.coords(c + np.abs(x - c), face)
+    s, ds_dq = S._qmap(d - fld.rho, 0.0, fld.delta, fld.kappa1)
+    _, du, dsv = O._interp(fld.F1, fld.chart, face, u, cols, s)
+    return (dsv * ds_dq)[:, None] * e + sg * np.einsum("mt,mtk->mk", du, gu)
+
+
+def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    cos = np.sum(a * b, axis=1) / np.linalg.norm(a, axis=1) / np.linalg.norm(b, axis=1)
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def _seam_pairs(fld, m: int, rng, q: np.ndarray | None = None) -> np.ndarray:
+    """(2, m, N): points just before / after a random face seam (face ``i`` -> ``j``)."""
+    ch, n = fld.chart, fld.dim
+    out = np.empty((2, m, n))
+    qs = rng.uniform(0.05, 0.95, m) * DELTA if q is None else q
+    for r in range(m):
+        i = int(rng.integers(n))
+        cols = [k for k in range(n) if k != i]
+        t = int(rng.integers(n - 1))
+        j = cols[t]
+        u = np.array([rng.uniform(ch.breaks[k, 0], ch.breaks[k, 2]) for k in cols])
+        uu = np.tile(u, (2, 1))
+        h = SEAM_H * (ch.breaks[j, 2] - ch.breaks[j, 0])
+        uu[0, t], uu[1, t] = ch.breaks[j, 2] - h, ch.breaks[j, 2] + h
+        pts = ch.points(i, uu, float(qs[r]))
+        sgn = rng.choice([-1.0, 1.0], n)  # any orthant
+        out[:, r] = ch.c + sgn * (pts - ch.c)
+    return out
+
+
+def _paths(fld, x: np.ndarray) -> dict[str, np.ndarray]:
+    """Q_n (m, N) of the batch path, ``_sample1`` and the compiled kernel."""
+    single = [fld._sample1(p[None]).Qn[0] for p in x]
+    comp = [O.sample1_compiled(fld, p[None]) for p in x]
+    assert all(k is not None for k in comp), "numba kernel unavailable"
+    return {"batch": fld.sample(x).Qn, "python": np.array(single),
+            "compiled": np.array([k.Qn[0] for k in comp])}
+
+
+def test_one_sided_limits_agree_at_face_seams(field):
+    rng = np.random.default_rng(1)
+    before, after = _seam_pairs(field, 60, rng)
+    old = _angle_deg(_one_face(field, before), _one_face(field, after))
+    assert np.median(old) > OLD_JUMP_DEG, f"stand-in seams too mild: {np.median(old):.3g}"
+    qa, qb = _paths(field, before), _paths(field, after)
+    for name in qa:
+        jump = _angle_deg(qa[name], qb[name])
+        assert jump.max() <= SEAM_TOL_DEG, f"{name}: seam jump {jump.max():.3g} deg"
+
+
+def _one_face(fld, x: np.ndarray) -> np.ndarray:
+    c = fld.chart.c
+    w = fld.chart.weights(c + np.abs(x - c))
+    return _face_grad(fld, x, np.argmax(w, axis=1))
+
+
+def test_blend_is_the_face_partition_of_unity_and_only_in_the_layers(field):
+    rng = np.random.default_rng(2)
+    n, c = field.dim, field.chart.c
+    near = _seam_pairs(field, 40, rng)[0]
+    d = rng.normal(size=(200, n))
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    # random band points: rays from the centre at random levels (bisection on q_n)
+    lo, hi = np.zeros(200), np.full(200, 4.0)
+    qs = rng.uniform(0.02, 0.98, 200) * DELTA
+    for _ in range(70):
+        mid = 0.5 * (lo + hi)
+        up = field.region.signed_distance(c + mid[:, None] * d) - field.rho > qs
+        hi, lo = np.where(up, mid, hi), np.where(up, lo, mid)
+    x = np.concatenate([c + (0.5 * (lo + hi))[:, None] * d, near])
+    w = field.chart.weights(c + np.abs(x - c))
+    face = np.argmax(w, axis=1)
+    a = O.blend_weights(w, face)
+    inside = a.sum(axis=1) > 1.0
+    assert 10 <= inside.sum() <= len(x) - 10, "need points in and out of the layers"
+    ref = np.zeros_like(x)
+    for k in range(n):
+        ref += a[:, k][:, None] * _face_grad(field, x, np.full(len(x), k))
+    ref /= a.sum(axis=1)[:, None]
+    got = field.grad_V1n(x)
+    assert np.array_equal(got[~inside], _one_face(field, x[~inside]))
+    scale = np.linalg.norm(ref, axis=1)
+    assert np.max(np.linalg.norm(got - ref, axis=1) / scale) <= PATH_TOL
+    qn = -ref / scale[:, None]
+    for name, q in _paths(field, x).items():
+        err = np.max(np.abs(q - qn))
+        assert err <= PATH_TOL, f"{name}: Q_n off the partition of unity by {err:.2e}"
+
+
+def test_gamma_keeps_hopf_at_seams(field):
+    rng = np.random.default_rng(3)
+    x = _seam_pairs(field, 20, rng, q=np.zeros(20)).reshape(-1, field.dim)
+    e = field.region.closest(x)[2]
+    for name, q in _paths(field, x).items():
+        err = np.max(np.abs(np.sum(q * e, axis=1) - 1.0))  # V1n falls outward: Q_n = e_n
+        assert err <= HOPF_TOL, f"{name}: Q_n . e_n - 1 = {err:.2e} on Gamma"
+
+
+@pytest.mark.parametrize("name", ["box4", "ellipsoid4"])
+def test_sx_twin_blends_like_the_numeric_paths(name):
+    """The CasADi twin (``_sx_spatial_nd``, embedded 4-D tables) at face-seam and layer
+    points: the same ``Q_n`` as ``_sample1`` (the export tests compare it on band states)."""
+    import casadi as ca
+
+    from vpf_sym.control._sx_spatial_nd import nd_spatial_sample
+
+    fld = _build(name)
+    xs = ca.SX.sym("x", fld.dim)
+    f = ca.Function("qn", [xs], [nd_spatial_sample(fld, xs, "t").Qn])
+    rng = np.random.default_rng(4)
+    x = _seam_pairs(fld, 15, rng).reshape(-1, fld.dim)
+    w = fld.chart.weights(fld.chart.c + np.abs(x - fld.chart.c))
+    assert np.all(O.blend_weights(w, np.argmax(w, axis=1)).sum(axis=1) > 1.0)
+    for p in x:
+        got = np.asarray(f(p)).ravel()
+        ref = fld._sample1(p[None]).Qn[0]
+        assert np.max(np.abs(got - ref)) <= PATH_TOL, f"SX vs Python at {p}"
