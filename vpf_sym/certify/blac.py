@@ -356,7 +356,9 @@ def lac_conditions(scenario, robot, oc, b: dict, g: dict, info: dict, a2_req: fl
             "[GT] LAC off on Gamma_T leaves no rest point: inf max(phi0 - alpha2 k, sigma f_t) "
             "> 0", name, 0.0, gt.rigorous, f"rigorous over 0 <= q_n <= delta on "
             f"{len(regions)} parameter boxes covering supp chi_T (sigma f_t: drift toward "
-            "xi_r; only phi0 on the strip round the cut rho_r)", strict=True))
+            "xi_r; only phi0 on the strip round the cut rho_r; the LAC pull alpha2 k treats "
+            "Q_t as orthogonal to e_n: a tilted Q_n adds up to alpha2 sin(theta) m, not "
+            "covered yet)", strict=True))
     elif info["field"].lac is not None and hasattr(info["field"], "curve"):
         notes.append(f"{name}: Gamma_T condition not bounded rigorously (joint-space cells)")
     elif info["field"].dim != 2:
