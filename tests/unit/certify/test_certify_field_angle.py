@@ -8,6 +8,11 @@
 - The level-set depth ``D`` of ``A_delta_d`` (the [8b] stopping argument with the brake on
   ``(-Q_n . v)_+``) is <= its sampled estimate, and not far below it.
 - Fields with ``Q_n = e_n`` (radial): ``theta = 0`` exactly, ``inf m_Q = inf m``, ``D = delta_d``.
+- Over the whole band ``0 <= q_n <= delta`` (``field_angle(..., q_max=delta)``, what a [GT]
+  with ``k_Q`` needs): the planar enclosure stays finite up to ``Gamma_delta`` (``sup V_q < 0``
+  in every box), ``theta_max`` holds at 10,000 fresh whole-band points, within
+  ``VACUITY_FACTOR``, and is >= the inner-band bound; radial fields give 0 there too, with no
+  level-set depth (an ``A_delta_d`` quantity).
 """
 
 from __future__ import annotations
@@ -76,16 +81,18 @@ def test_cell_enclosure_contains_interpolant(slab):
     assert np.median(span) < 0.05 * np.max(np.abs(bx["Vs"].hi)), "V_s enclosures too wide"
 
 
-def _fresh_band(fld, box, rng, n):
-    """Uniform points of the inner band 0 < q_n < delta_d round the slab (rejection from the
-    bounding box, distances from the control layer's Box, not the curve's chart)."""
+def _fresh_band(fld, box, rng, n, q_max=None):
+    """Uniform points of the band 0 < q_n < q_max (default delta_d: the inner band) round the
+    slab (rejection from the bounding box, distances from the control layer's Box, not the
+    curve's chart)."""
+    q_max = fld.delta_d if q_max is None else q_max
     lo, hi = np.asarray(box.lower), np.asarray(box.upper)
-    pad = fld.rho + fld.delta_d
+    pad = fld.rho + q_max
     out = np.empty((0, 2))
     while len(out) < n:
         x = rng.uniform(lo - pad, hi + pad, (4 * n, 2))
         d = box.signed_distance(x) - fld.rho
-        out = np.vstack([out, x[(d > 0) & (d < fld.delta_d)]])
+        out = np.vstack([out, x[(d > 0) & (d < q_max)]])
     return out[:n]
 
 
@@ -132,6 +139,36 @@ def test_radial_field_is_exact():
     assert angle.zero and angle.theta_max == 0.0 and angle.depth == 0.12
     assert fa.mq_lower_bound(0.75, 0.2, angle) == 0.75
     assert fa.lac_coupling_bound(2.0, 0.2, angle) == 0.2
+    whole = fa.field_angle(fld, SimpleNamespace(delta_d=0.12, delta=0.3, cells=()), q_max=0.3)
+    assert whole.zero and whole.theta_max == 0.0 and whole.depth is None
+    assert fa.lac_coupling_bound(2.0, 0.2, whole) == 0.2
+
+
+def test_whole_band_enclosure_finite_up_to_gamma_delta(slab):
+    fld, _ = slab
+    enc = fa.planar_tan_enclosure(fld, fld.delta)
+    assert np.all(np.isfinite(enc["tan_box"])), "a box with sup V_q >= 0: tan unbounded"
+    assert float(np.max(enc["q_hi"])) >= fld.delta, "the boxes stop short of Gamma_delta"
+
+
+def test_whole_band_theta_bound_holds_and_is_not_vacuous(slab):
+    fld, box = slab
+    oc = SimpleNamespace(delta_d=fld.delta_d, delta=fld.delta, cells=())
+    band = fa.field_angle(fld, oc, q_max=fld.delta)
+    inner = fa.field_angle(fld, oc)
+    assert band.rigorous and not band.zero and band.depth is None
+    assert inner.depth is not None and inner.depth > 0  # default path unchanged
+    assert band.theta_max >= inner.theta_max
+    x = _fresh_band(fld, box, np.random.default_rng(11), N_POINTS, fld.delta)
+    d = box.signed_distance(x) - fld.rho
+    assert np.any(d > fld.delta_d), "no sample outside A_delta_d"
+    c = np.clip(np.sum(fld.Qn(x) * box.normal(x), axis=1), -1.0, 1.0)
+    seen = float(np.max(np.arccos(c)))
+    assert seen <= band.theta_max, f"angle {np.degrees(seen):.4f} deg above the bound " \
+                                   f"{np.degrees(band.theta_max):.4f} deg"
+    assert band.theta_max <= VACUITY_FACTOR * seen, (np.degrees(band.theta_max),
+                                                     np.degrees(seen))
+    assert np.sin(seen) <= band.sin_hi
 
 
 def test_mq_and_coupling_bounds_algebra():
