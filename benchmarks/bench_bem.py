@@ -189,13 +189,15 @@ def _timed(fn, repeats: int) -> tuple[float, float, tuple]:
     return min(walls), min(cpus), out
 
 
-def eval_speed(kind: str, m: int = 10_000, scale: int = 1, repeats: int = 3) -> dict:
+def eval_speed(kind: str, m: int = 10_000, scale: int = 1, repeats: int = 3,
+               numpy_m: int | None = None) -> dict:
     """Seconds per point for V and grad V, m points uniform in the band, evaluated at once.
 
     "after": the compiled kernels (``vpf_sym.bem._fareval``; the first call compiles or loads
-    them, excluded by a warm-up); "before": the NumPy path (``VPF_SYM_JIT=0``), timed once.
-    Deviation: max over points of |after - before| / max |before|, for V and for grad V.
-    ``scale`` > 1 divides the element counts (smoke runs).
+    them, excluded by a warm-up); "before": the NumPy path (``VPF_SYM_JIT=0``), timed once on
+    the first ``numpy_m`` points (default all). Deviation: max over those points of
+    |after - before| / max |before|, for V and for grad V. ``scale`` > 1 divides the element
+    counts (smoke runs).
     """
     from vpf_sym.bem import _fareval
 
@@ -210,13 +212,15 @@ def eval_speed(kind: str, m: int = 10_000, scale: int = 1, repeats: int = 3) -> 
     old = os.environ.get(_fareval.ENV_SWITCH)
     os.environ[_fareval.ENV_SWITCH] = "0"
     try:
-        before, _, (v0, g0) = _timed(lambda: sol.evaluate(p), 1)
+        k = len(p) if numpy_m is None else min(numpy_m, len(p))
+        before, _, (v0, g0) = _timed(lambda: sol.evaluate(p[:k]), 1)
     finally:
         if old is None:
             del os.environ[_fareval.ENV_SWITCH]
         else:
             os.environ[_fareval.ENV_SWITCH] = old
-    out.update(after=wall / len(p), after_cpu=cpu / len(p), before=before / len(p),
+    v1, g1 = v1[:k], g1[:k]
+    out.update(after=wall / len(p), after_cpu=cpu / len(p), before=before / k,
                dev_v=float(np.abs(v1 - v0).max() / np.abs(v0).max()),
                dev_g=float(np.abs(g1 - g0).max() / np.abs(g0).max()))  # fmt: skip
     return out
@@ -231,13 +235,14 @@ def _print_eval(quick: bool) -> None:
     print(f"Load average before: {os.getloadavg()[0]:.1f} ({os.cpu_count()} cores). Points "
           "uniform in the band (level < -1e-3), all at once (N-D: 2,000 points); after = "
           "compiled kernels (best of 3, wall and CPU time), before = NumPy path "
-          "(VPF_SYM_JIT=0, wall); deviation = max |after - before| / max |before|.\n")  # fmt: skip
+          f"(VPF_SYM_JIT=0, wall, {'first 20 points' if quick else 'all points'}); deviation "
+          "= max |after - before| / max |before| there.\n")  # fmt: skip
     print("| boundary | elements | points | near fraction | before us/pt | after us/pt (wall) | "
           "after us/pt (CPU) | max rel. dev. V / grad V |")  # fmt: skip
     print("|---|---|---|---|---|---|---|---|")
     for kind in EVAL_KINDS:
         m = 200 if quick else (2000 if kind[0] in "456" else 10_000)
-        e = eval_speed(kind, m, 5 if quick else 1, 1 if quick else 3)
+        e = eval_speed(kind, m, 5 if quick else 1, 1 if quick else 3, 20 if quick else None)
         print(f"| {kind} | {e['elements']} | {e['n']} | {e['near']:.2f} | "
               f"{e['before'] * 1e6:.1f} | {e['after'] * 1e6:.1f} | {e['after_cpu'] * 1e6:.1f} | "
               f"{e['dev_v']:.1e} / {e['dev_g']:.1e} |")  # fmt: skip
