@@ -31,7 +31,10 @@ from vpf_sym.bem.green import sphere_area
 NEAR_FACTOR = {"triangles": 2.0, "patches": 2.5}  # accurate rule below this many sizes h
 # (patches: the adaptive rule may split pieces out to ~ETA sqrt(N-1) sizes, see _patch_quad)
 PAIR_CHUNK = 200_000  # (pair x rule point) entries per near-field work block
-DENSE_PAIRS = 50_000_000  # near-pair search by all distances up to this many (target, element)
+DENSE_PAIRS = 1_000_000  # near-pair search by all distances up to this many (target, element)
+# pairs, by k-d trees beyond. Measured (5-D box table, 11,680 targets x 513 patches, 0-0.5 % of
+# pairs near): all distances 3-4 s, k-d trees 0.004-0.28 s per search; at 13 % near (10,260
+# targets on the patches) 4.0 s against 4.8 s. Below 1e6 pairs either takes milliseconds.
 _RULES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # _column_rules cache
 
 

@@ -163,6 +163,26 @@ def test_element_kernels_see_near_pairs():
     assert np.abs(near[0] - none[0]).max() > 1e-6
 
 
+@pytest.mark.parametrize("dense", [0, 10**12])
+def test_near_pair_search_by_distances_and_by_trees_finds_every_pair(dense, monkeypatch):
+    """Both near-pair searches (all distances / k-d trees, switched by ``DENSE_PAIRS``) return
+    exactly the brute-force set ``|x - node_j| < factor size_j``, sorted by target then element,
+    on a box whose triangles differ in size (per-element radii), with targets near and far."""
+    b = bem.box([-0.5, -0.5, -0.5], [0.5, 0.2, 0.3], 4)
+    rng = np.random.default_rng(8)
+    x = np.concatenate([b.nodes[rng.integers(0, b.size, 300)] + 0.1 * rng.normal(size=(300, 3)),
+                        rng.uniform(-2.0, 2.0, (200, 3))])
+    factor = 1.75
+    size = np.minimum(2.0 * b.weights ** (1.0 / (b.dim - 1)), b.h)
+    assert size.max() / size.min() > 1.05  # radii differ by element: the per-element cut matters
+    d2 = ((x[:, None, :] - b.nodes[None]) ** 2).sum(2)
+    rows, cols = np.nonzero(d2 < (factor * size[None]) ** 2)  # row-major: by target, element
+    monkeypatch.setattr(_collocation, "DENSE_PAIRS", dense)
+    r, c = _collocation._near_pairs(b, x, factor)
+    assert 0 < len(rows) < x.shape[0] * b.size
+    assert np.array_equal(r, rows) and np.array_equal(c, cols)
+
+
 def _reference_panels(b, sign, x, flux, value, log_scale):
     """Direct sum of _panels2d.evaluate: closed forms within NEAR_FACTOR h, Gauss beyond."""
     a, t = _panels2d._frames(b)
