@@ -11,6 +11,9 @@ from vpf_sym.control._lean_export import DATA_FILE
 from vpf_sym.control.symbolic import export_controller
 
 CC = shutil.which("gcc")
+FAST_OPT = "-O0"  # for the ~2 MB files of tabulated N-D fields: 5x faster to compile than -O2
+# (5.5 s against 27 s for the 4-D box file at load 3) and the same IEEE double arithmetic: no
+# -ffast-math, and the x86-64 baseline has no FMA to contract into (-ffp-contract needs -mfma)
 
 
 class CController:
@@ -49,16 +52,18 @@ def c_controller():
 
 @pytest.fixture
 def compiled():
-    """``compiled(ctrl, out_dir) -> CController``: export ``ctrl``'s C code to ``out_dir``,
-    build it with the system C compiler (``-O2 -shared -fPIC``) and load it (and its table
-    data file, for a lean N >= 5 export)."""
+    """``compiled(ctrl, out_dir, fast=False) -> CController``: export ``ctrl``'s C code to
+    ``out_dir``, build it with the system C compiler (``-O2 -shared -fPIC`` as the README says;
+    ``fast``: :data:`FAST_OPT`, for the large table files) and load it (and its table data
+    file, for a lean N >= 5 export)."""
     if CC is None:
         pytest.skip("no system C compiler (gcc)")
 
-    def build(ctrl, out):
+    def build(ctrl, out, fast: bool = False):
         c_file = export_controller(ctrl, out)
         so = out / "libvpf_controller.so"
-        subprocess.run([CC, "-O2", "-shared", "-fPIC", str(c_file), "-o", str(so), "-lm"],
+        opt = FAST_OPT if fast else "-O2"
+        subprocess.run([CC, opt, "-shared", "-fPIC", str(c_file), "-o", str(so), "-lm"],
                        check=True, capture_output=True)
         tables = out / DATA_FILE
         return CController(so, ctrl.robot.nq, tables if tables.is_file() else None)

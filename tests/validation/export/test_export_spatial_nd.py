@@ -146,7 +146,7 @@ def test_export_cli_compiles_and_matches_python(tmp_path, compiled, scene, capsy
     assert (tmp_path / "cli" / "vpf_controller.c").stat().st_size > 0
     assert not (tmp_path / "cli" / DATA_FILE).exists()  # N = 4: tables embedded in the C
     sx = build_symbolic_controller(ctrl)
-    cfun = compiled(ctrl, tmp_path / "c")
+    cfun = compiled(ctrl, tmp_path / "c", fast=True)  # -O0: same IEEE arithmetic (conftest)
     qs, dqs = band_states(steer, np.random.default_rng(7), N_STATES, N_INSIDE)
     worst_sx, exercised = _compare(ctrl, dist, sx, qs, dqs)
     worst_c, _ = _compare(ctrl, dist, cfun, qs, dqs)

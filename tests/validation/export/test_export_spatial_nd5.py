@@ -141,7 +141,9 @@ def exported(tmp_path_factory):
         assert code == 0 and err.getvalue() == ""
         so = out / "libvpf_controller.so"
         t = time.perf_counter()
-        subprocess.run([CC, "-O2", "-shared", "-fPIC", str(out / "vpf_controller.c"), "-o",
+        # -O0: the same IEEE arithmetic as the README's -O2, 5x faster to compile (see
+        # FAST_OPT in conftest.py)
+        subprocess.run([CC, "-O0", "-shared", "-fPIC", str(out / "vpf_controller.c"), "-o",
                         str(so), "-lm"], check=True, capture_output=True)
         yield ctrl, dist, out, so, buf.getvalue(), time.perf_counter() - t
     finally:
@@ -164,9 +166,10 @@ def test_lean_files_compile_and_match_python(exported, band_states, c_controller
     body = np.frombuffer(data[8 + 8 * 4:], dtype="<f8")
     assert np.array_equal(body, np.concatenate([fld.F1.ravel(), fld.F2.ravel()]))
     c_bytes = (out / "vpf_controller.c").stat().st_size
-    # the 144k values are not in the C code (~1.7 MB of C: one lookup per face for the face
-    # blend of Q_n; embedded as text they alone would take ~24 bytes each, 3.5 MB)
-    assert c_bytes < 2 * 8 * entries
+    # the 144k values are not in the C code (~7.3 MB of C: per face one lookup for the face
+    # blend of Q_n and one per tangent axis for the piece blend, 26 lookups of 1024 entries;
+    # embedded as text the 144k values alone would add ~24 bytes each, 3.5 MB)
+    assert c_bytes < 8 * 8 * entries
     assert "vpf_init" in (out / "README.md").read_text()
     assert "int vpf_init(const char* path);" in (out / "vpf_controller.h").read_text()
     cfun = c_controller(so, 5, out / DATA_FILE)
@@ -178,7 +181,7 @@ def test_lean_files_compile_and_match_python(exported, band_states, c_controller
         worst = max(worst, np.max(np.abs(cfun(q, dq) - u)) / scale)
         exercised += np.max(np.abs(dist(q, dq) - u)) / scale > EXERCISED
     print(f"5-D box lean export: C {c_bytes / 1e6:.2f} MB, tables {len(data) / 1e6:.2f} MB, "
-          f"gcc -O2 {gcc_s:.1f} s; {len(qs)} states, {exercised} exercise the table; "
+          f"gcc -O0 {gcc_s:.1f} s; {len(qs)} states, {exercised} exercise the table; "
           f"C vs Python {worst:.1e}")
     assert worst <= REL_TOL, f"C vs Python relative error {worst:.2e}"
     assert exercised >= 0.5 * len(qs), f"only {exercised} states exercise the field"
