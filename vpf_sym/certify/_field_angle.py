@@ -221,10 +221,12 @@ def _q_rows(u_from: float, u_to: float, nq: int, sub: int) -> list:
     return rows
 
 
-def _planar_boxes(field, u_from: float, u_to: float, sub: int) -> dict:
+def _planar_boxes(field, u_from: float, u_to: float, sub: int,
+                  s_ranges: list[tuple[float, float]] | None = None) -> dict:
     """Interval enclosures of ``V``, ``V_s``, ``V_q`` and ``|grad s|`` of the interpolant of
-    ``V1n`` on boxes covering all ``s`` and local q coordinates ``[u_from, u_to]`` (each grid
-    cell split ``sub`` times per axis; module docstring)."""
+    ``V1n`` on boxes covering all ``s`` (or only the boxes meeting one of ``s_ranges``,
+    ``(a, b)`` with ``0 <= a < P``, ``b`` may pass the period ``P``) and local q coordinates
+    ``[u_from, u_to]`` (each grid cell split ``sub`` times per axis; module docstring)."""
     grid, crv = field.grid1, field.curve
     F = grid.F[0]
     n, nq = F.shape
@@ -247,6 +249,10 @@ def _planar_boxes(field, u_from: float, u_to: float, sub: int) -> dict:
             for si in range(sub):
                 rows_s.append((ii, i - j0, si, float(h), k, br[k] + h * (i + si / sub),
                                br[k] + h * (i + (si + 1) / sub)))
+    if s_ranges is not None:
+        P = float(crv.period)
+        rows_s = [r for r in rows_s if any(r[6] >= a + sh and r[5] <= b + sh
+                                           for a, b in s_ranges for sh in (0.0, -P))]
     ns_, nq_ = len(rows_s), len(q_rows)
     S, Q = np.repeat(np.arange(ns_), nq_), np.tile(np.arange(nq_), ns_)
     ii = np.array([r[0] for r in rows_s])[S]
@@ -281,25 +287,36 @@ def _planar_boxes(field, u_from: float, u_to: float, sub: int) -> dict:
             "s_hi": np.array([r[6] for r in rows_s])[S]}
 
 
-def planar_tan_enclosure(field, q_max: float, sub: int = SUBDIVISIONS) -> dict:
+def planar_tan_enclosure(field, q_max: float, sub: int = SUBDIVISIONS,
+                         s_ranges: list[tuple[float, float]] | None = None) -> dict:
     """Rigorous upper bound of ``tan(theta)`` over ``0 <= q <= q_max`` of a
-    :class:`~vpf_sym.control._planar.PlanarBandField` on a line-arc curve (module docstring).
+    :class:`~vpf_sym.control._planar.PlanarBandField` on a line-arc curve (module docstring);
+    with ``s_ranges`` (``(a, b)`` parameter ranges, ``0 <= a < P``, ``b`` may pass the period)
+    only over the boxes that meet one of them (the [GT] pieces, :mod:`._gt_pull`).
 
     Returns:
         dict with ``tan`` (float, ``inf`` if some box has ``sup V_q >= 0``), per box (k,)
-        arrays ``tan_box`` (upper bounds), ``s_lo, s_hi, q_lo, q_hi`` (the boxes in normal
+        arrays ``tan_box`` (upper bounds of ``|tan(theta)|``), ``tan_lo, tan_hi`` (bounds of
+        the signed ``tan(theta) = (Q_n . tau) / (Q_n . e_n)``, ``tau = R90 e_n``: the
+        sense of the tilt), ``s_lo, s_hi, q_lo, q_hi`` (the boxes in normal
         coordinates) and ``boxes`` (k); ``grad_hi`` (k,) upper bounds of ``|grad V1n|`` and
         ``V`` (the interval of ``V1n``) per box.
     """
     grid = field.grid1
     u_top = float(np.nextafter((q_max - grid.q0) / grid.hq, np.inf))
-    bx = _planar_boxes(field, 0.0, u_top, sub)
+    bx = _planar_boxes(field, 0.0, u_top, sub, s_ranges)
     Vs, Vq, metric = bx["Vs"], bx["Vq"], bx["metric"]
     gs = iv.mul(Vs, metric)
     num = iv.abs_(gs)
-    tan_box = np.where(Vq.hi < 0, iv.div(num, iv.neg(Vq)).hi, np.inf)
+    neg = Vq.hi < 0
+    tan_box = np.where(neg, iv.div(num, iv.neg(Vq)).hi, np.inf)
+    # signed: tan(theta) = (Q_n . tau) / (Q_n . e_n) = -V_s |grad s| / (-V_q), tau = R90 e_n
+    sgn = iv.div(iv.neg(gs), iv.neg(Interval(np.where(neg, Vq.lo, -1.0),
+                                             np.where(neg, Vq.hi, -1.0))))
     grad_hi = iv.sqrt(iv.add(iv.sq(Vq), iv.sq(gs))).hi
-    return {"tan": float(np.max(tan_box)), "tan_box": tan_box, "s_lo": bx["s_lo"],
+    return {"tan": float(np.max(tan_box)), "tan_box": tan_box,
+            "tan_lo": np.where(neg, sgn.lo, -np.inf), "tan_hi": np.where(neg, sgn.hi, np.inf),
+            "s_lo": bx["s_lo"],
             "s_hi": bx["s_hi"], "q_lo": bx["q"].lo, "q_hi": bx["q"].hi,
             "boxes": len(tan_box), "grad_hi": grad_hi, "V": bx["V"]}
 

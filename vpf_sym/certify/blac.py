@@ -14,11 +14,14 @@ ways, each handled here:
 2. **Switch-off on Gamma_T.** Where ``chi_T > 0`` the LAC is (partly) off, so the PD alone
    must not leave a rest point there: :func:`gamma_t_regions` maps the support of ``chi_T`` (2-D)
    into boxes of the certifier's cell parameters, on which
-   ``max(phi0 - alpha2 k, sigma f_t) > 0`` is bounded rigorously over the whole band
-   ``0 <= q_n <= delta`` (``phi0 = e_n^T f_x(q, 0)``: positive = the PD sweeps the arm out of
-   the band; ``sigma f_t``: the tangential drift toward ``xi_r``; ``alpha2 k``: the largest
-   normal pull of the LAC). On the strip around the cut ``rho_r`` (where ``sigma`` fades)
-   ``phi0 - alpha2 k > 0`` alone is required.
+   ``max(phi0 - A, sigma f_t - F_n (k + B u_out) - alpha2 W k sin(Theta)) > 0`` is bounded
+   rigorously over the whole band ``0 <= q_n <= delta`` (:mod:`~vpf_sym.certify._gt_pull`,
+   which derives it: ``phi0 = e_n^T f_x(q, 0)``, positive = the PD sweeps the arm out of the
+   band; ``A >= `` the LAC's inward pull with ``Q_t`` orthogonal to the tilted ``Q_n``;
+   ``sigma f_t``: the tangential drift toward ``xi_r``, less what the PPC force ``F_n`` that
+   a rest point needs and the LAC can turn away from it through the tilt; the angle and sense
+   of ``Q_n`` and ``W >= V2t (1 - chi_T)`` per piece of each box). On the strip around the
+   cut ``rho_r`` (where ``sigma`` fades) ``phi0 - A > 0`` alone is required.
 3. **Cut fades.** Within the smoothing width of ``rho_n`` (the repelling cut at ``xi_n``)
    ``|Q_t| < 1/2``: excluded (MATH.md §6: the chart has a cut there), and reported.
 4. **N-D (joint-space balls).** [11r] stays sampled (its acceleration form), and
@@ -34,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from vpf_sym.certify import _nd_blac
+from vpf_sym.certify import _gt_pull, _nd_blac
 from vpf_sym.control._pointwise import EPS_KEY
 from vpf_sym.exceptions import CertificationError
 
@@ -288,7 +291,7 @@ def lac_conditions(scenario, robot, oc, b: dict, g: dict, info: dict, a2_req: fl
 
     from vpf_sym.certify.certify import _condition, _merge, _mu_bound, _state_fns, _three_ways
 
-    name, alpha2, k = oc.name, float(g["alpha2"]), float(b["coupling"].rigorous)
+    name, alpha2 = oc.name, float(g["alpha2"])
     conds, notes = [], []
     tight = dict(opts, rel_gap=opts["rel_gap"] / 5)
     a2_rest, v2t = info["rest_alpha2"], info["v2t_min"]
@@ -339,26 +342,24 @@ def lac_conditions(scenario, robot, oc, b: dict, g: dict, info: dict, a2_req: fl
     regions = gamma_t_regions(oc, info["field"])
     if regions and all(isinstance(c.rest_phi, ca.Function) and isinstance(c.blac_ft, ca.Function)
                        for c, *_ in regions):
-        parts = []
-        for cell, lo, hi, sigma in regions:
-            _, y_state = _state_fns(oc, cell)
-            y = ca.SX.sym("y", lo.size)
-            out = cell.rest_phi(y) - alpha2 * k
-            if sigma != 0.0:
-                out = ca.fmax(out, sigma * cell.blac_ft(y))
-            fn = ca.Function("gamma_t", [y], [out])
-            parts.append(_three_ways(fn, lo[None], hi[None], "min",
-                                     "inf max(phi0 - alpha2 k, sigma f_t) over the band on "
-                                     "Gamma_T", y_state, **tight))
-        gt = _merge(parts)
+        gt, gi = _gt_pull.gt_bound(oc, info["field"], regions, alpha2, opts)
         b["gamma_t"] = gt
         conds.append(_condition(
-            "[GT] LAC off on Gamma_T leaves no rest point: inf max(phi0 - alpha2 k, sigma f_t) "
-            "> 0", name, 0.0, gt.rigorous, f"rigorous over 0 <= q_n <= delta on "
-            f"{len(regions)} parameter boxes covering supp chi_T (sigma f_t: drift toward "
-            "xi_r; only phi0 on the strip round the cut rho_r; the LAC pull alpha2 k treats "
-            "Q_t as orthogonal to e_n: a tilted Q_n adds up to alpha2 sin(theta) m, not "
-            "covered yet)", strict=True))
+            "[GT] LAC off on Gamma_T leaves no rest point: inf max(phi0 - A, sigma f_t - "
+            "F_n (k + B u_out) - alpha2 W k sin(Theta)) > 0", name, 0.0, gt.rigorous,
+            f"rigorous over 0 <= q_n <= delta on {gi['pieces']} pieces of {len(regions)} "
+            "parameter boxes covering supp chi_T (_gt_pull: the LAC's normal pull "
+            "A = alpha2 W (k + m u_in), Q_t orthogonal to the tilted Q_n; F_n the PPC force a "
+            "rest point needs, whose tangential part the tilt turns away from xi_r by u_out; "
+            "k, m, B pointwise, per piece W >= V2t (1 - chi_T) and the angle and sense of "
+            "Q_n from the Bernstein enclosure over the piece's (s, q) range: largest "
+            f"{np.degrees(gi['theta_max']):.3g} deg, {np.degrees(gi['theta_worst']):.3g} deg "
+            f"and W = {gi['weight_worst']:.3g} at the worst piece"
+            f"{'' if gi['tan_finite'] else '; sup V_q >= 0 in some box: sin(Theta) = 1 there'}"
+            "; only phi0 - A on the strip round the cut rho_r)", strict=True))
+        if getattr(scenario.steering, "clamp", False):
+            notes.append(f"{name}: [GT] assumes F_n >= 0: the clamp's inward force over the "
+                         "fade of chi_T is not covered")
     elif info["field"].lac is not None and hasattr(info["field"], "curve"):
         notes.append(f"{name}: Gamma_T condition not bounded rigorously (joint-space cells)")
     elif info["field"].dim != 2:

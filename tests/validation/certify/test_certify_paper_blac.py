@@ -2,8 +2,9 @@
 
 - The rigorous [GT] bound (no rest point where the LAC is switched off, over the whole band on
   ``Gamma_T``) holds at fresh random points of that region, evaluated with independent formulas
-  (MATH.md [5] for the drift, ``Box`` for the geometry, the built field's ``chi_T`` and ``Q_t``
-  for the region and the sense toward ``xi_r``), and it is not vacuous.
+  (MATH.md [5] for the drift, ``Box`` for the geometry, the built field's ``chi_T``, ``V2t``,
+  ``Q_n`` and ``Q_t`` for the region, the LAC's pull, the PPC force a rest point would need
+  and the sense toward ``xi_r``), and it is not vacuous.
 - Meaning, by simulation: released at rest at the normal rest level anywhere on ``Gamma`` (off
   the fade of the repelling cut ``rho_n``), the certified closed loop slides toward ``xi_r``
   (``Xi`` decreases) or leaves the band: no rest point outside the ball, with the LAC off on
@@ -79,11 +80,14 @@ def test_gamma_t_bound_holds_at_fresh_points_of_the_switch_off_region(setting):
     smp = fld.sample(x)
     e = box.normal(x)
     tau = np.stack([-e[:, 1], e[:, 0]], axis=1)
-    f = _fx0(x)
-    k = cert.bounds["slab"]["coupling"].rigorous
-    phi0 = np.sum(e * f, axis=1) - cert.gains["slab"]["alpha2"] * k
+    f = _fx0(x)  # the polar point mass: Lambda^-1 = J D^-1 J^T = I / M, M = 1
+    a2 = cert.gains["slab"]["alpha2"]
+    w = smp.V2t * (1.0 - smp.chi_T)
+    phi0 = np.sum(e * (f + a2 * w[:, None] * smp.Qt), axis=1)  # normal acc. at rest, no PPC
+    f_n = np.maximum(-phi0, 0.0) / np.sum(e * smp.Qn, axis=1)  # the PPC force a rest needs
+    acc_t = np.sum(tau * (f + f_n[:, None] * smp.Qn + a2 * w[:, None] * smp.Qt), axis=1)
     sense = np.sum(smp.Qt * tau, axis=1)
-    toward = np.where(np.abs(sense) >= SENSE_MIN, np.sign(sense), 0.0) * np.sum(tau * f, axis=1)
+    toward = np.where(np.abs(sense) >= SENSE_MIN, np.sign(sense), 0.0) * acc_t
     nu = np.where(np.abs(sense) >= SENSE_MIN, np.maximum(phi0, toward), phi0)
     bound = cert.bounds["slab"]["gamma_t"].rigorous
     assert bound > 0
