@@ -31,7 +31,12 @@ earlier run); outside 11-25 us. With the face blend of ``Q_n`` (issue #4, sessio
 script on the same stand-in charts, load 3.0-3.4): the compiled sample costs the same away
 from the face layers (5-D box / ellipsoid, 6-D box / ellipsoid: 13 / 7 / 33 / 35 us), 1.3-1.5x
 where two faces blend (17 / 9 / 48 / 50 us) and 2-3x where all N do (24 / 24 / 100 / 98 us);
-the Python ``_sample1``: 250-556 us, 775-1908 us with all N faces.
+the Python ``_sample1``: 250-556 us, 775-1908 us with all N faces. The piece blend (issue
+#4, session 6, last column): one more table contraction per tangent axis in a piece-break
+layer; session 6, load 1.1-1.3, compiled sample: 5-D box 12.6 us at the band point (off the
+layers; 10.9 on the BEM pickle), 14.2 / 19.7 with one / two piece layers plus a face layer;
+6-D ur5 box 21.4 (that band point is in one piece layer; 15.6 off every layer on the BEM
+pickle), 21.4 / 39.6; ``u`` in the band 52 / 53 / 64 us (5-D box, 6-D ellipsoid, 6-D box).
 
 Prints Markdown tables. Run: ``python benchmarks/bench_control.py`` (``--quick``: a smoke run
 at a coarse BEM resolution; ``--nd 5 6``: only the harmonic 5-D / 6-D fields, see
@@ -323,9 +328,12 @@ def _seams(paths: list[str], m: int = 300) -> None:
     Prints two Markdown tables. Face seams, median / 90 % / max [deg], before -> after the
     face blend (session 5, the same pickles: 4-D box, 4-D ellipsoid, 5-D box, 6-D ur5 box):
     0.69 / 1.0 / 1.7, 0.04 / 0.13 / 0.28, 0.76 / 2.5 / 9.9, 4.5 / 15 / 99 -> 0 / 8.5e-7 /
-    <= 3.3e-6 for all four (the 1e-9 step); piece breaks and the Gamma_delta end unchanged
-    (6-D box: 39 -> 38 of 4000 points with ``Q_n . e_n <= 0`` on Gamma_delta, 24 -> 24 at
-    0.8 delta).
+    <= 3.3e-6 for all four (the 1e-9 step); the Gamma_delta end unchanged (6-D box: 39 -> 38
+    of 4000 points with ``Q_n . e_n <= 0`` on Gamma_delta, 24 -> 24 at 0.8 delta). Piece
+    breaks before -> after the piece blend (session 6, boxes; load 2.5): 4-D 0.58 / 2.9 /
+    5.7, 5-D 0.56 / 3.2 / 8.8, 6-D 2.5 / 13 / 64 -> 0 / <= 1.2e-6 / <= 3.8e-6; the 4-D
+    ellipsoid's (one chart on both pieces, not blended) 0.015 / 0.05 / 0.25; Gamma_delta:
+    6-D box 35 of 4000 with ``Q_n . e_n <= 0``, 24 at 0.8 delta.
     """
     import math
     import pickle
@@ -532,16 +540,41 @@ def _nd_sample(n: int) -> None:
     import tempfile
 
     print("\n| N-D table field (stand-in table, mode vpf) | sample compiled [us] | sample "
-          "Python [us] | u in band [us] | u outside band [us] |")
-    print("|---|---|---|---|---|")
+          "Python [us] | u in band [us] | u outside band [us] | compiled, 1 / 2 piece layers "
+          "+ a face layer [us] |")
+    print("|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
         for name, ctrl, q_in, q_out in _nd_sample_cases(tmp):
             fld = ctrl.steering[0].field
             x = q_in[None]
             fast = _best(lambda: fld.sample(x), n)  # noqa: B023 (called inside the loop)
             slow = _best(lambda: fld._sample1(x), max(n // 10, 20))  # noqa: B023
+            lay = "-"
+            if fld.chart.kind == "box":  # the piece blend (issue #4): points in its layers
+                lay = " / ".join(f"{_best(lambda: fld.sample(p), n):.1f}"  # noqa: B023
+                                 for p in _layer_points(fld, q_in))
             print(f"| {name} | {fast:.1f} | {slow:.0f} | {_time(ctrl, q_in, n):.1f} | "
-                  f"{_time(ctrl, q_out, n):.1f} |")
+                  f"{_time(ctrl, q_out, n):.1f} | {lay} |")
+
+
+def _layer_points(fld, x: np.ndarray) -> list[np.ndarray]:
+    """Two (1, N) points at the level of ``x`` on its face: one tangent axis in its
+    piece-break layer; two of them and a third tangent coordinate in a face-seam layer."""
+    from vpf_sym.control import _orthant_chart as O
+
+    ch = fld.chart
+    z = ch.c + np.abs(x - ch.c)
+    i, u, _, cols = ch.coords(z[None])
+    q = float(np.linalg.norm(ch.weights(z[None]))) - fld.rho
+    out = []
+    for nb in (1, 2):
+        uu = u.copy()
+        for t in range(nb):  # just off the break: |d_j| ~ 0.3 PIECE rho < PIECE |w|
+            uu[0, t] = ch.breaks[cols[0, t], 1] + 0.3 * O.PIECE * fld.rho
+        if nb == 2:
+            uu[0, 2] = ch.breaks[cols[0, 2], 2] * (1.0 - 1e-3)
+        out.append(ch.points(int(i[0]), uu, q))
+    return out
 
 
 def _best(fn, n: int, repeats: int = 5) -> float:

@@ -17,7 +17,10 @@ The same arithmetic as ``NdSpatialBandField._sample1`` of :mod:`~vpf_sym.control
   ``F2`` (``V2n``) the same with value rows only;
 * ``grad V1n = F_s s' e + sum_t F_t (g_t sg)``, blended over the faces near a face seam
   (``sum_k a_k grad_k / sum_k a_k``, :func:`~vpf_sym.control._orthant_chart.blend_weights`,
-  faces in increasing order, the chosen one's stencils kept for ``V2n``),
+  faces in increasing order, the chosen one's stencils kept for ``V2n``), each face's slot
+  terms, level slope and normal blended over the flat / arc pieces of the axes in a
+  piece-break layer (:func:`~vpf_sym.control._orthant_chart.face_grad`: one more
+  contraction per blended slot, that slot's stencil on the other piece),
   ``Q_n = -grad / |grad|`` (``e`` if
   ``|grad| <= 1e-12``), ``V2n`` clipped to [0, 1] inside ``(delta_d, delta)``, ``V2t``;
 * the N-D LAC of ``_NdLacMixin._lac_eval``: ``Q_t`` (projected goal or skew) and the
@@ -42,7 +45,9 @@ import math
 import numba as nb
 import numpy as np
 
-from vpf_sym.control._orthant_chart import BLEND  # a compile-time constant of the kernels
+# compile-time constants: numba's disk cache keys on this file, so after changing either
+# in _orthant_chart, touch this file (or clear __pycache__) or the old kernels are reused
+from vpf_sym.control._orthant_chart import BLEND, PIECE, PIECE_END
 
 _NF = 9  # scalars at the head of fgeo
 
@@ -180,6 +185,43 @@ def _blend(wk, wmax):
 
 
 @nb.njit(cache=True)
+def _piece(d, r):
+    """``_orthant_chart.piece_weight1``: arc-piece weight of a box axis."""
+    if r <= 0 or PIECE <= 0:
+        return 1.0 if d >= 0 else 0.0
+    t = min(max(0.5 + 0.5 * d / (PIECE * r), 0.0), 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+@nb.njit(cache=True)
+def _fade(s):
+    """``_orthant_chart.end_fade1``: share of the pieces' normals in the blended ``e_n``."""
+    t = min(max(min(s, 1.0 - s) / PIECE_END, 0.0), 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+@nb.njit(cache=True)
+def _stencil(b0, b1, b2, c0, c1, u, piece, W, dW):
+    """``_orthant_chart.slot_stencil1``: first node (returned), weights and d/du weights of
+    ``u`` on one axis (``piece`` 0 / 1 forces the piece, -1 chooses it)."""
+    if piece < 0:
+        u = min(max(u, b0), b2)
+        k = 1 if u >= b1 else 0
+    else:
+        k = piece
+        u = min(u, b2) if k else max(u, b0)
+    bk = b1 if k else b0
+    cl = c1 if k else c0
+    h = ((b2 - b1) if k else (b1 - b0)) / cl
+    loc = (u - bk) / h
+    j0 = min(max(math.floor(loc) - 1, 0), cl - 3)
+    _weights(loc - j0 - 1, W, dW)
+    for r in range(4):
+        dW[r] = dW[r] / h
+    return j0 + (c0 if k else 0)
+
+
+@nb.njit(cache=True)
 def _slots(i, box, w, y, S, L, br, cells, start, W, dW, gj, gi, jax):
     """Face ``i``'s slot stencils (first node, weights, d/du weights) and chart gradients
     into the given buffers."""
@@ -199,27 +241,15 @@ def _slots(i, box, w, y, S, L, br, cells, start, W, dW, gj, gi, jax):
             gj[t], gi[t] = (L * wi / den, -L * w[j] / den) if den > 0 else (0.0, 0.0)
         else:
             u, gj[t], gi[t] = y[j], 1.0, 0.0
-        b0, b1, b2 = br[3 * j], br[3 * j + 1], br[3 * j + 2]
-        u = min(max(u, b0), b2)
-        k = 1 if u >= b1 else 0
-        bk = b1 if k else b0
-        cl = cells[2 * j + k]
-        h = ((b2 - b1) if k else (b1 - b0)) / cl
-        loc = (u - bk) / h
-        j0 = min(max(math.floor(loc) - 1, 0), cl - 3)
-        _weights(loc - j0 - 1, W[t], dW[t])
-        for r in range(4):
-            dW[t, r] = dW[t, r] / h
-        start[t] = j0 + (cells[2 * j] if k else 0)
+        start[t] = _stencil(br[3 * j], br[3 * j + 1], br[3 * j + 2], cells[2 * j],
+                            cells[2 * j + 1], u, -1, W[t], dW[t])
 
 
 @nb.njit(cache=True)
-def _face_grad(i, F1, start, W, dW, gj, gi, jax, iq, wq, dwq, ds_dq, e, sg, nmax, offs, val,
-               sd, der, grad):
-    """Face ``i``'s ``V1n`` (returned) and ``grad V1n`` (into ``grad``) from its slot
-    stencils: the ``4^N`` block contracted level axis first, then the slots last to first."""
-    n = len(e)
-    d1 = n - 1
+def _contract(i, F1, start, W, dW, iq, wq, dwq, nmax, offs, val, sd, der):
+    """Face ``i``'s stencil block contracted level axis first, then the slots last to first:
+    the value (returned), ``d/ds`` in ``sd[0]``, the slot derivatives in ``der[:, 0]``."""
+    d1 = len(start)
     _offsets(i, start, nmax, F1.shape[1], F1.shape[2], iq, offs)
     _gather(F1.ravel(), offs, wq, dwq, val, sd, True)
     size = 4**d1
@@ -235,13 +265,84 @@ def _face_grad(i, F1, start, W, dW, gj, gi, jax, iq, wq, dwq, ds_dq, e, sg, nmax
             for tt in range(t + 1, d1):
                 der[tt, g] = (der[tt, b] * W[t, 0] + der[tt, b + 1] * W[t, 1]
                               + der[tt, b + 2] * W[t, 2] + der[tt, b + 3] * W[t, 3])
+    return val[0]
+
+
+@nb.njit(cache=True)
+def _face_grad(i, F1, start, W, dW, gj, gi, jax, iq, wq, dwq, ds_dq, e, sg, nmax, offs, val,
+               sd, der, grad, box, z, hi, w, L, br, cells, pw, s):
+    """Face ``i``'s ``V1n`` (returned) and ``grad V1n`` (into ``grad``) from its slot
+    stencils; a slot whose axis is in a piece-break layer (``0 < pw_j < 1``, boxes) gets the
+    blend of the two pieces' terms (``_orthant_chart.face_grad``): one more contraction with
+    that slot on the other piece."""
+    n = len(e)
+    d1 = n - 1
+    v1 = _contract(i, F1, start, W, dW, iq, wq, dwq, nmax, offs, val, sd, der)
     k0 = sd[0] * ds_dq
+    dp = np.empty(d1)
+    for t in range(d1):
+        dp[t] = der[t, 0]
     for kk in range(n):
         grad[kk] = k0 * e[kk]
     for t in range(d1):
-        grad[jax[t]] += der[t, 0] * gj[t] * sg[jax[t]]
-        grad[i] += der[t, 0] * gi[t] * sg[i]
-    return val[0]
+        grad[jax[t]] += dp[t] * gj[t] * sg[jax[t]]
+        grad[i] += dp[t] * gi[t] * sg[i]
+    if not box:
+        return v1
+    nlay = 0
+    for t in range(d1):
+        if 0.0 < pw[jax[t]] < 1.0:
+            nlay += 1
+    if nlay == 0:
+        return v1
+    sto, Wo, dWo = start.copy(), W.copy(), dW.copy()
+    tj, ti = np.empty(d1), np.empty(d1)
+    wi = w[i]
+    dss = sd[0]  # d/ds and e_n: plus each blended slot's (other piece - chosen) share
+    eb = e.copy()
+    wo = np.empty(n)
+    ds0 = sd[0]
+    fade = _fade(s)
+    for t in range(d1):
+        j = jax[t]
+        tj[t], ti[t] = dp[t] * gj[t], dp[t] * gi[t]
+        if not 0.0 < pw[j] < 1.0:
+            continue
+        arc = z[j] >= hi[j]
+        d = z[j] - hi[j]
+        uo = z[j] if arc else hi[j] + L * math.atan2(d, wi)  # the other piece
+        for tt in range(d1):
+            sto[tt] = start[tt]
+            for r in range(4):
+                Wo[tt, r], dWo[tt, r] = W[tt, r], dW[tt, r]
+        sto[t] = _stencil(br[3 * j], br[3 * j + 1], br[3 * j + 2], cells[2 * j],
+                          cells[2 * j + 1], uo, 0 if arc else 1, Wo[t], dWo[t])
+        _contract(i, F1, sto, Wo, dWo, iq, wq, dwq, nmax, offs, val, sd, der)
+        other = der[t, 0]
+        dA, dF = (dp[t], other) if arc else (other, dp[t])
+        den = d * d + wi * wi
+        a = pw[j]
+        bo = 1.0 - a if arc else a  # weight of the other piece
+        dss += bo * (sd[0] - ds0)
+        nw = 0.0
+        for kk in range(n):
+            wo[kk] = w[kk]
+        wo[j] = 0.0 if arc else d
+        for kk in range(n):
+            nw += wo[kk] * wo[kk]
+        nw = math.sqrt(nw)
+        for kk in range(n):
+            eb[kk] += (bo * fade) * (sg[kk] * wo[kk] / nw - e[kk])
+        tj[t] = (1.0 - a) * dF + a * dA * (L * wi / den)
+        ti[t] = a * dA * (-L * d / den)
+    acc = np.zeros(n)
+    for t in range(d1):
+        acc[jax[t]] += tj[t]
+        acc[i] += ti[t]
+    k1 = dss * ds_dq
+    for kk in range(n):
+        grad[kk] = k1 * eb[kk] + acc[kk] * sg[kk]
+    return v1
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -314,8 +415,16 @@ def sample1(x, fgeo, igeo, F1, F2, lac_pts, lac_lab, lac_vec, lac_mat):
     der = np.empty((d1, max(m // 4, 1)))
     offs = np.empty(m, np.int64)
     grad = np.empty(n)
+    pw = np.empty(n)  # piece breaks: arc weights per axis (_orthant_chart.piece_weights)
+    if box:
+        r = 0.0
+        for t in range(n):
+            r += w[t] * w[t]
+        r = math.sqrt(r)
+        for t in range(n):
+            pw[t] = _piece(z[t] - hi[t], r)
     v1 = _face_grad(i, F1, start, W, dW, gj, gi, jax, iq, wq, dwq, ds_dq, e, sg, nmax,
-                    offs, val, sd, der, grad)
+                    offs, val, sd, der, grad, box, z, hi, w, L, br, cells, pw, s)
     # face seams: partition of unity over the faces (_orthant_chart.blend_weights)
     asum = 1.0
     for k in range(n):
@@ -338,7 +447,7 @@ def sample1(x, fgeo, igeo, F1, F2, lac_pts, lac_lab, lac_vec, lac_mat):
             if ak > 0:
                 _slots(k, box, w, y, S, L, br, cells, startk, Wk, dWk, gjk, gik, jaxk)
                 _face_grad(k, F1, startk, Wk, dWk, gjk, gik, jaxk, iq, wq, dwq, ds_dq, e,
-                           sg, nmax, offs, val, sd, der, gk)
+                           sg, nmax, offs, val, sd, der, gk, box, z, hi, w, L, br, cells, pw, s)
                 for kk in range(n):
                     tot[kk] += ak * gk[kk]
                 asum += ak

@@ -24,6 +24,45 @@ median 0.36 -> 0.25 deg (4-D box), 1.03 -> 0.93 (5-D), 7.7 -> 6.6 (6-D) (helper 
 prototype, which this equals to rounding). Cost: one more face evaluation per blended face
 (compiled 6-D sample 33 us, 48 us with two faces, ~100 us with all six).
 
+Piece breaks (issue #4, session 6). On a box chart tangent axis ``j`` has a flat piece
+(``u_j = z_j``, ``z_j <= hi_j``) and an arc piece (``u_j = hi_j + L atan2(z_j - hi_j, w_i)``);
+at ``z_j = hi_j`` the interpolant is C0 (both stencils give the break node's entry) but its
+slope and the chart gradient change (``Q_n`` jumps, median / 90 % / max at 300 break points:
+4-D box 0.58 / 2.9 / 5.7 deg, 5-D 0.56 / 3.2 / 8.8, 6-D ur5 box 2.5 / 13 / 64). In the layer
+``|d_j| < PIECE |w|`` (``d_j = z_j - hi_j``; ``|w| = q_n + rho`` is the same for every face,
+so the layers compose with the face blend) the arc weight ``a_j = smoothstep(1/2 + d_j /
+(2 PIECE |w|))`` (:func:`piece_weights`; 1/2 at the break from either side) blends the two
+pieces, each on its own chart continued past the break (flat: ``u = z_j``, ``grad u = e_j``;
+arc: the atan2 form at ``d_j < 0`` too) with its stencil forced onto its piece (the piece's
+end cubic continued; :func:`slot_stencil1`, ``_stencils(piece=...)``), one more contraction
+of the table per blended slot (:func:`face_grad`):
+
+* slot ``t``'s term ``F_t grad u_t`` -> ``(1 - a) D_F e_j + a D_A grad u_A``;
+* the level slope ``F_s`` gets ``sum_t b_t (F_s^other - F_s)`` (``b_t`` the weight of the
+  piece the point is not on), the normal ``e_n`` of the level term ``sum_t b_t f(s)
+  (e_other - e_n)``, ``e`` of a piece the normal of ``w`` with ``w_j`` set to 0 (flat) or
+  ``d_j`` (arc), ``f(s) = smoothstep(min(s, 1 - s) / PIECE_END)`` (:func:`end_fade1`): 0 on
+  both end levels, so ``Q_n = e_n`` on Gamma and Gamma_delta stays exact (Hopf).
+
+Why the level terms: the level surfaces are flat on one side of the break and round on the
+other, so the table along a level is only C1 there, and a piece continued with the true
+normal is off by ~ ``d_j / |w|`` rad (an analytic field on the 4-D chart: 4 deg at ``d_j =
+0.1 |w|``; blending only the tangential terms made ``Q_n`` worse than the one-piece one, 0.07
+-> 0.25 deg median at PIECE 0.1); with its own normal and slope the continued piece is
+right to second order. Every term uses the chosen pieces' value rows for the other slots
+(continuous across their breaks), so the sum is continuous with any number of axes in layers
+at once, at a cost linear in that number (the full tensor partition over the ``2^m`` piece
+combinations would need ``2^m`` contractions: 32 per face at 6-D in the SX twin). Outside the
+layers the gradient is the one-piece one bit for bit. ``V1n``, ``V2n`` values stay the chosen
+piece's (C0 already; blending them would change the values the build checks and the export
+compares). Ellipsoid (ray) charts use one chart on both pieces and are not blended (jumps
+0.015 / 0.05 / 0.25 deg, 4-D). Measured (``bench_control.py --seams``, same pickles): piece-
+break jumps <= 3.8e-6 deg after (the 1e-9 step); ``Q_n`` against a direct BEM evaluation at
+the band points (0.15-0.85 delta) the blend moves, median / mean / max before -> after: 4-D
+box 0.23 / 0.38 / 3.9 -> 0.23 / 0.37 / 3.2 deg, 5-D 0.65 / 1.19 / 8.5 -> 0.69 / 1.15 / 6.3,
+6-D 4.8 / 7.9 / 74 -> 4.6 / 7.6 / 74; ``PIECE`` 0.1 moves more (4-D median 0.27, 5-D 0.72)
+and 0.02 makes the layers steep for the same gain.
+
 :func:`sample1_compiled` is the control loop's one-point ``sample`` of a field on this chart,
 the compiled kernel of :mod:`._jit_orthant` (same arithmetic as
 ``NdSpatialBandField._sample1``, 10-15x faster at N = 5, 6); it returns None where numba is
@@ -40,13 +79,19 @@ from types import ModuleType
 
 import numpy as np
 
-from vpf_sym.control._grid import _weights
+from vpf_sym.control._grid import _weights, _weights1
 from vpf_sym.control.fields import C_V1N, FieldSample
 from vpf_sym.control.obstacles import Region
 
 BLEND = 0.1  # width of the face-blend layer in w_k / w_max (module docstring; helper E's
 # prototype: face-seam jumps <= 2e-6 deg at 4-6-D, Q_n against the direct BEM unchanged or
 # slightly better at the moved points)
+PIECE = 0.05  # half-width of the piece-break layer (boxes) in d_j / |w|, d_j = z_j - hi_j;
+# 0 switches the piece blend off in every path (module docstring: Q_n against the direct BEM
+# where it moves: mean 1-4 % better at 4-6-D, median within +-7 %; 0.1 moves it 2-7 % further
+# from the BEM at the median)
+PIECE_END = 0.2  # the blended normal's correction fades out within this fraction of the
+# level coordinate s at both ends: Q_n = e_n on Gamma and Gamma_delta stays exact
 JIT_ENV = "VPF_SYM_JIT"  # "0": Python paths only (as for the BEM kernels, bem._fareval)
 _KERNEL: list = []  # the imported kernel module (or None), resolved on first use
 
@@ -164,11 +209,71 @@ def blend_weight1(wk: float, wmax: float) -> float:
     return t * t * (3.0 - 2.0 * t)
 
 
-def _stencils(ch: OrthantChart, ax: np.ndarray, u: np.ndarray):
-    """Node indices, weights and d/du weights (each (m, 4)) of ``u`` (m,) on axes ``ax``."""
+def piece_weight1(d: float, r: float) -> float:
+    """Arc-piece weight of a box axis at ``d = z_j - hi_j`` with ``r = |w|`` (scalar
+    :func:`piece_weights`): 0 on the flat side beyond the layer, 1 on the arc side."""
+    if r <= 0 or PIECE <= 0:  # PIECE = 0: no piece blend (the one-piece gradient)
+        return 1.0 if d >= 0 else 0.0
+    t = min(max(0.5 + 0.5 * d / (PIECE * r), 0.0), 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def end_fade1(s: float) -> float:
+    """Share ``smoothstep(min(s, 1 - s) / PIECE_END)`` of the pieces' normals in the blended
+    ``e_n`` (module docstring): 0 on Gamma and Gamma_delta."""
+    t = min(max(min(s, 1.0 - s) / PIECE_END, 0.0), 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def piece_weights(z: np.ndarray, hi: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Arc-piece weights (m, N) of the box axes of folded points ``z`` (m, N) with face
+    weights ``w``: ``smoothstep(1/2 + d_j / (2 PIECE |w|))``, ``d_j = z_j - hi_j`` (module
+    docstring); the layer of axis ``j`` is ``0 < a_j < 1``."""
+    r = np.linalg.norm(w, axis=1)[:, None] * (PIECE > 0)  # PIECE = 0: no blend
+    d = z - hi
+    t = np.clip(0.5 + 0.5 * d / np.where(r > 0, PIECE * r, 1.0), 0.0, 1.0)
+    a = t * t * (3.0 - 2.0 * t)
+    return np.where(r > 0, a, np.where(d >= 0, 1.0, 0.0))
+
+
+def piece_variant1(z: float, hi: float, wi: float, L: float, arc: bool):
+    """Chart coordinate ``u_j`` and gradient entries ``(g_j, g_i)`` of a box axis's flat
+    (``u = z_j``) or arc (``u = hi_j + L atan2(z_j - hi_j, w_i)``) piece, each continued past
+    the break (module docstring)."""
+    if not arc:
+        return z, 1.0, 0.0
+    d = z - hi
+    den = d * d + wi * wi
+    return hi + L * math.atan2(d, wi), L * wi / den, -L * d / den
+
+
+def slot_stencil1(b: list, cl: list, u: float, piece: int = -1):
+    """Scalar :func:`_stencils` on one axis (breaks ``b`` (3,), cells ``cl`` (2,)): first
+    node, weights and d/du weights of ``u``; ``piece`` 0 / 1 forces the piece."""
+    if piece < 0:
+        u = min(max(u, b[0]), b[2])
+        k = 1 if u >= b[1] else 0
+    else:
+        k = piece
+        u = min(u, b[2]) if k else max(u, b[0])
+    h = (b[k + 1] - b[k]) / cl[k]
+    loc = (u - b[k]) / h
+    j0 = min(max(math.floor(loc) - 1, 0), cl[k] - 3)
+    wt, dwt = _weights1(loc - j0 - 1)
+    return j0 + (cl[0] if k else 0), wt, [v / h for v in dwt]
+
+
+def _stencils(ch: OrthantChart, ax: np.ndarray, u: np.ndarray, piece: np.ndarray | None = None):
+    """Node indices, weights and d/du weights (each (m, 4)) of ``u`` (m,) on axes ``ax``;
+    ``piece`` (m,) forces the piece (0 / 1; ``u`` then clipped only at that piece's outer
+    end: the piece's end cubic continued past the break)."""
     br, cells = ch.breaks[ax], ch.cells[ax]
-    u = np.clip(u, br[:, 0], br[:, 2])
-    k = (u >= br[:, 1]).astype(int)
+    if piece is None:
+        u = np.clip(u, br[:, 0], br[:, 2])
+        k = (u >= br[:, 1]).astype(int)
+    else:
+        k = np.asarray(piece, int)
+        u = np.where(k == 1, np.minimum(u, br[:, 2]), np.maximum(u, br[:, 0]))
     r = np.arange(len(u))
     c = cells[r, k]
     h = (br[r, k + 1] - br[r, k]) / c
@@ -201,9 +306,10 @@ def level_start1(us: float, nq: int) -> int:
     return min(max(1 if k == 1 else k - 1, 0), nq - 4)
 
 
-def _interp(F: np.ndarray, ch: OrthantChart, face, u, cols, s, deriv: bool = True):
+def _interp(F: np.ndarray, ch: OrthantChart, face, u, cols, s, deriv: bool = True,
+            force: tuple[int, np.ndarray] | None = None):
     """Value (m,), chart derivatives (m, N-1) and ``d/ds`` (m,) of the table ``F``
-    (N, n^(N-1) flattened, nq)."""
+    (N, n^(N-1) flattened, nq); ``force = (t, piece)``: slot ``t`` on that piece (m,)."""
     m, d1 = u.shape
     nmax = int(ch.sizes.max())
     nq = F.shape[-1]
@@ -213,7 +319,8 @@ def _interp(F: np.ndarray, ch: OrthantChart, face, u, cols, s, deriv: bool = Tru
     idx = (face * nmax**d1 * nq + iq0).reshape([m] + [1] * d1)
     W, DW = [], []
     for t in range(d1):
-        it, wt, dwt = _stencils(ch, cols[:, t], u[:, t])
+        forced = force[1] if force is not None and force[0] == t else None
+        it, wt, dwt = _stencils(ch, cols[:, t], u[:, t], forced)
         sh = [m] + [1] * d1
         sh[t + 1] = 4
         idx = idx + (it * (nmax ** (d1 - 1 - t) * nq)).reshape(sh)
@@ -234,6 +341,59 @@ def _interp(F: np.ndarray, ch: OrthantChart, face, u, cols, s, deriv: bool = Tru
         return R[:, 0], None, None
     ders = [R[:, 1 << (d1 - t)] for t in range(d1 + 1)]  # axis t set to its derivative row
     return R[:, 0], np.stack(ders[:d1], axis=1), ders[d1]
+
+
+def face_grad(F: np.ndarray, ch: OrthantChart, z: np.ndarray, face, s, ds_dq, e, sg,
+              pw: np.ndarray | None):
+    """Face (m,), ``V1n`` (m,), chart coordinates, tangent axes and ``grad V1n`` (m, N) of
+    the table ``F`` at folded points ``z`` (m, N) on face ``face`` (m,; None: the chosen
+    face): ``F_s s' e + sum_t F_t g_t sg``, slot ``t``'s term blended over the two pieces of
+    its axis in a piece-break layer (module docstring; ``pw`` from :func:`piece_weights`,
+    None for rays) and the one-piece term bit for bit elsewhere."""
+    face, u, gu, cols = ch.coords(z, face)
+    v1, du, dsv = _interp(F, ch, face, u, cols, s)
+    grad = (dsv * ds_dq)[:, None] * e + sg * np.einsum("mt,mtk->mk", du, gu)
+    if pw is None:
+        return face, v1, u, cols, grad
+    at = np.take_along_axis(pw, cols, axis=1)
+    lay = (at > 0) & (at < 1)
+    rows = np.flatnonzero(lay.any(axis=1))
+    if len(rows) == 0:
+        return face, v1, u, cols, grad
+    terms = du[rows][:, :, None] * gu[rows]  # (m', N-1, N) one-piece terms
+    dss = dsv[rows].copy()  # d/ds: plus each blended slot's (other piece - chosen) share
+    eb = e[rows].copy()  # e_n: likewise, the other piece's normal (its w_j: 0 or z_j - hi_j)
+    for t in range(cols.shape[1]):
+        on = np.flatnonzero(lay[rows, t])
+        if len(on) == 0:
+            continue
+        ro = rows[on]
+        i, j = face[ro], cols[ro, t]
+        zj, hj = z[ro, j], ch.hi[j]
+        wi = z[ro, i] - np.minimum(z[ro, i], ch.hi[i])
+        arc = zj >= hj  # the chosen piece (u_j >= b_1)
+        d = zj - hj
+        den = d * d + wi * wi
+        uo = u[ro].copy()
+        uo[:, t] = np.where(arc, zj, hj + ch.L * np.arctan2(d, wi))  # the other piece
+        _, dot, dso = _interp(F, ch, i, uo, cols[ro], s[ro], force=(t, (~arc).astype(int)))
+        other = dot[:, t]
+        aA = at[ro, t]
+        bo = np.where(arc, 1.0 - aA, aA)  # weight of the other piece
+        dss[on] += bo * (dso - dsv[ro])
+        wo = z[ro] - np.minimum(z[ro], ch.hi)
+        wo[np.arange(len(ro)), j] = np.where(arc, 0.0, d)
+        eo = sg[ro] * wo / np.linalg.norm(wo, axis=1)[:, None]
+        ts = np.clip(np.minimum(s[ro], 1.0 - s[ro]) / PIECE_END, 0.0, 1.0)  # end_fade1
+        eb[on] += (bo * (ts * ts * (3.0 - 2.0 * ts)))[:, None] * (eo - e[ro])
+        dA, dF = np.where(arc, du[ro, t], other), np.where(arc, other, du[ro, t])
+        term = np.zeros((len(ro), ch.dim))
+        r = np.arange(len(ro))
+        term[r, j] = (1.0 - aA) * dF + aA * dA * (ch.L * wi / den)
+        term[r, i] = aA * dA * (-ch.L * d / den)
+        terms[on, t] = term
+    grad[rows] = (dss * ds_dq[rows])[:, None] * eb + sg[rows] * terms.sum(axis=1)
+    return face, v1, u, cols, grad
 
 
 def _kernel() -> ModuleType | None:

@@ -86,11 +86,12 @@ continuous to 1e-14): at the default rtol 1e-8 DOP853 chatters there for > 15 mi
 it ends in ~80 s (the distance field: 1 s). Those runs predate the face blend of the
 gradient (session 5, issue #4, :mod:`._orthant_chart` docstring: a partition of unity over
 the faces within ``w_k / w_max > 1 - BLEND``), which makes ``Q_n`` continuous across the face
-seams (the flat/arc piece breaks and the Gamma_delta end are not blended); the loop has not
-been re-run since. Build times (load 3-8 on 2 cores, compiled N-D
-BEM): 5-D ellipsoid ~0.5-2 min, 5-D box ~1-4 min (mirror solve; 26 s for MIRROR_H[5] =
-0.8), 6-D ellipsoid ~0.5-3 min (37 s at load ~1, session 5), 6-D box ~2-3 min (114 s at
-load 1-2.7, 163 s at load 2.2-4.6).
+seams, and the piece blend of session 6 (same docstring: the flat / arc pieces of each box
+axis within ``|z_j - hi_j| < PIECE |w|``), which makes it continuous across the piece breaks
+(the Gamma_delta end is not blended); the loop has not been re-run since. Build times
+(load 3-8 on 2 cores, compiled N-D BEM): 5-D ellipsoid ~0.5-2 min, 5-D box ~1-4 min
+(mirror solve; 26 s for MIRROR_H[5] = 0.8), 6-D ellipsoid ~0.5-3 min (37 s at load ~1,
+session 5), 6-D box ~2-3 min (114 s at load 1-2.7, 163 s at load 2.2-4.6).
 """
 
 from __future__ import annotations
@@ -122,8 +123,14 @@ from vpf_sym.control._orthant_chart import (
     _interp,
     blend_weight1,
     blend_weights,
+    end_fade1,
+    face_grad,
     level_start1,
+    piece_variant1,
+    piece_weight1,
+    piece_weights,
     sample1_compiled,
+    slot_stencil1,
 )
 from vpf_sym.control._spatial import GRADING, _qlevels, _qmap, _qmap1
 from vpf_sym.control.fields import C_V1N, BandField, FieldSample, NdLac, _NdLacMixin
@@ -190,12 +197,13 @@ class NdSpatialBandField(_NdLacMixin, BandField):
         c = self.chart.c
         sg = np.where(x >= c, 1.0, -1.0)
         z = c + np.abs(x - c)
-        face, u, gu, cols = self.chart.coords(z)
         s, ds_dq = _qmap(q, 0.0, self.delta, self.kappa1)
-        v1, du, dsv = _interp(self.F1, self.chart, face, u, cols, s)
-        grad = (dsv * ds_dq)[:, None] * e + sg * np.einsum("mt,mtk->mk", du, gu)
+        wz = self.chart.weights(z)
+        # piece breaks: per slot, a blend of the two pieces' terms (_orthant_chart docstring)
+        pw = piece_weights(z, self.chart.hi, wz) if self.chart.kind == "box" else None
+        face, v1, u, cols, grad = face_grad(self.F1, self.chart, z, None, s, ds_dq, e, sg, pw)
         # face seams: partition of unity over the faces (_orthant_chart docstring)
-        a = blend_weights(self.chart.weights(z), face)
+        a = blend_weights(wz, face)
         if np.any(a.sum(axis=1) > 1.0):
             tot, asum = np.zeros_like(grad), np.zeros(len(x))
             for k in range(self.dim):
@@ -205,11 +213,10 @@ class NdSpatialBandField(_NdLacMixin, BandField):
                 gk = grad[on]
                 other = on[face[on] != k]
                 if len(other):
-                    fk = np.full(len(other), k)
-                    _, uk, guk, ck = self.chart.coords(z[other], fk)
-                    _, duk, dsk = _interp(self.F1, self.chart, fk, uk, ck, s[other])
-                    gk[face[on] != k] = ((dsk * ds_dq[other])[:, None] * e[other]
-                                         + sg[other] * np.einsum("mt,mtk->mk", duk, guk))
+                    gk[face[on] != k] = face_grad(
+                        self.F1, self.chart, z[other], np.full(len(other), k), s[other],
+                        ds_dq[other], e[other], sg[other],
+                        None if pw is None else pw[other])[4]
                 tot[on] += a[on, k][:, None] * gk
                 asum[on] += a[on, k]
             blend = asum > 1.0
@@ -267,18 +274,53 @@ class NdSpatialBandField(_NdLacMixin, BandField):
                 g[j], g[i] = L * wi / den, -L * w[j] / den
             else:
                 u, g[j] = y[j], 1.0
-            b, cl = br[j], cells[j]
-            u = min(max(u, b[0]), b[2])
-            k = 1 if u >= b[1] else 0
-            h = (b[k + 1] - b[k]) / cl[k]
-            loc = (u - b[k]) / h
-            j0 = min(max(math.floor(loc) - 1, 0), cl[k] - 3)
-            wt, dwt = _weights1(loc - j0 - 1)
-            start = j0 + (cl[0] if k else 0)
+            start, wt, dwt = slot_stencil1(br[j], cells[j], u)
             sl.append(slice(start, start + 4))
-            W2.append(np.array([wt, [v / h for v in dwt]]))
+            W2.append(np.array([wt, dwt]))
             G.append(g)
         return sl, W2, G
+
+    def _face_eval(self, i: int, w: list, y: list, z: list, pw: list | None, iq: int,
+                   Wq: np.ndarray, ds_dq: float, e: np.ndarray, sg: list, s: float):
+        """Face ``i``'s ``V1n``, ``grad V1n`` (N,), slot slices and weight rows at one point;
+        slots whose axis is in a piece-break layer (``pw``: arc weights, boxes) get the
+        blend of the two pieces' terms (:func:`~._orthant_chart.face_grad`)."""
+        F1, n = self._lists()[5], self.dim
+        sl, W2, G = self._face_slots(i, w, y)
+        R = _contract(F1[tuple(sl) + (slice(iq, iq + 4),)], W2 + [Wq]).ravel()
+        grad = self._face_grad(R, ds_dq, e, G, sg)
+        lay = [] if pw is None else [t for t in range(n - 1)
+                                     if 0.0 < pw[t if t < i else t + 1] < 1.0]
+        if lay and pw is not None:
+            hi, br, cells = self._lists()[1], self._lists()[3], self._lists()[4]
+            L, wi = self.chart.L, w[i]
+            terms = [float(R[1 << (n - 1 - t)]) * np.asarray(G[t]) for t in range(n - 1)]
+            dss, eb = float(R[1]), e.copy()  # plus each blended slot's (other - chosen) share
+            for t in lay:
+                j = t if t < i else t + 1
+                arc = z[j] >= hi[j]
+                uo = piece_variant1(z[j], hi[j], wi, L, not arc)[0]
+                start, wt, dwt = slot_stencil1(br[j], cells[j], uo, 0 if arc else 1)
+                slo, W2o = list(sl), list(W2)
+                slo[t + 1], W2o[t] = slice(start, start + 4), np.array([wt, dwt])
+                Ro = _contract(F1[tuple(slo) + (slice(iq, iq + 4),)], W2o + [Wq]).ravel()
+                other, prim = float(Ro[1 << (n - 1 - t)]), float(R[1 << (n - 1 - t)])
+                dA, dF = (prim, other) if arc else (other, prim)
+                _, gj, gi = piece_variant1(z[j], hi[j], wi, L, True)
+                aA = pw[j]
+                bo = 1.0 - aA if arc else aA  # weight of the other piece
+                dss += bo * (float(Ro[1]) - float(R[1]))
+                wo = list(w)
+                wo[j] = 0.0 if arc else z[j] - hi[j]
+                nw = math.sqrt(sum(v * v for v in wo))
+                eb = eb + (bo * end_fade1(s)) * (np.array([sg[k] * wo[k] / nw
+                                                            for k in range(n)]) - e)
+                g = [0.0] * n
+                g[j] = (1.0 - aA) * dF + aA * dA * gj
+                g[i] = aA * dA * gi
+                terms[t] = np.asarray(g)
+            grad = (dss * ds_dq) * eb + sum(terms) * np.asarray(sg)
+        return float(R[0]), grad, sl, W2
 
     def _face_grad(self, R: np.ndarray, ds_dq: float, e: np.ndarray, G: list,
                    sg: list) -> np.ndarray:
@@ -310,16 +352,17 @@ class NdSpatialBandField(_NdLacMixin, BandField):
             q, el = ellipsoid_nearest1([xl[t] - c[t] for t in range(n)], self._axes_list())
             e = np.asarray(el)
         i = max(range(n), key=w.__getitem__)
-        sl, W2, G = self._face_slots(i, w, y)
         s, ds_dq = _qmap1(q, 0.0, self.delta, self.kappa1)
         nq = F1.shape[-1]
         us = s * (nq - 1)
         iq = level_start1(us, nq)
         wq, dwq = _weights1(us - iq - 1)
         Wq = np.array([wq, [v * (nq - 1) for v in dwq]])
-        R = _contract(F1[tuple(sl) + (slice(iq, iq + 4),)], W2 + [Wq]).ravel()
-        v1 = float(R[0])
-        grad = self._face_grad(R, ds_dq, e, G, sg)
+        pw = None
+        if box:  # piece breaks: arc weights per axis (_orthant_chart.piece_weights)
+            r = math.sqrt(sum(v * v for v in w))
+            pw = [piece_weight1(z[t] - hi[t], r) for t in range(n)]
+        v1, grad, sl, W2 = self._face_eval(i, w, y, z, pw, iq, Wq, ds_dq, e, sg, s)
         # face seams: partition of unity over the faces (_orthant_chart docstring)
         ak = [0.0 if k == i else blend_weight1(w[k], w[i]) for k in range(n)]
         if any(a > 0 for a in ak):
@@ -329,9 +372,7 @@ class NdSpatialBandField(_NdLacMixin, BandField):
                     tot += grad
                     asum += 1.0
                 elif ak[k] > 0:
-                    slk, W2k, Gk = self._face_slots(k, w, y)
-                    Rk = _contract(F1[tuple(slk) + (slice(iq, iq + 4),)], W2k + [Wq]).ravel()
-                    tot += ak[k] * self._face_grad(Rk, ds_dq, e, Gk, sg)
+                    tot += ak[k] * self._face_eval(k, w, y, z, pw, iq, Wq, ds_dq, e, sg, s)[1]
                     asum += ak[k]
             grad = tot / asum
         gn = float(np.sqrt(grad @ grad))

@@ -21,6 +21,10 @@ Mirrors, operation for operation, ``NdSpatialBandField._sample1`` (the single-po
   (:func:`~vpf_sym.control._orthant_chart.blend_weights`: every face ``k`` is looked up as a
   constant, the chosen face's value and gradient picked from them, so ``N`` lookups of
   ``F1`` instead of one: the lean 6-D graph has 3.8x the instructions, 334k against 88k),
+  each face's slot terms, level slope and normal blended over the flat / arc pieces of the
+  box axes in a piece-break layer (:func:`~vpf_sym.control._orthant_chart.face_grad`; every
+  slot of every face gets its other-piece lookup, the piece chosen by ``if_else``: ``N``
+  lookups of ``F1`` per face, 4-D embedded graph 25k -> 95k instructions),
   ``Q_n = -grad / |grad|`` and the N-D LAC
   (:func:`~vpf_sym.control._sx_fields.nd_lac`, foot point along ``Q_n`` as the numeric
   ``_lac_eval``).
@@ -54,7 +58,7 @@ from types import SimpleNamespace
 import casadi as ca
 import numpy as np
 
-from vpf_sym.control._orthant_chart import BLEND
+from vpf_sym.control._orthant_chart import BLEND, PIECE, PIECE_END
 from vpf_sym.control._sx_fields import (
     SymbolicUnsupportedError,
     _box_closest,
@@ -159,16 +163,37 @@ class _NdTable:
     def level_rows(self, face, starts: list, iq, weights: list) -> list:
         """``{node: [sum_c F[face, node, iq + c] w[c] for w in weights]}`` over the ``4^(N-1)``
         stencil nodes, in C order of the slot offsets (the level axis contracted first)."""
-        d1 = len(starts)
+        d1, nq = len(starts), self.nq
+        # the 4 stencil weights spread over the nq levels once (``full[b] = w[b - iq]``, exact
+        # zeros elsewhere): each node is then one nq-term dot product, equal bit for bit to the
+        # 4-term one of the picked levels (the zero terms add exactly), with no per-node
+        # if_else chains (4x fewer instructions per node)
+        full = [[_level_weight(iq, b, w, nq) for b in range(nq)] for w in weights]
         out = []
         for offs in np.ndindex(*(4,) * d1):
             flat = face
             for t in range(d1):
                 flat = flat * self.nmax + (starts[t] + float(offs[t]))
             col = self.col(flat)
-            lv = [_pick(iq, [col[b + c] for b in range(self.nq - 3)]) for c in range(4)]
-            out.append([_dot(lv, w) for w in weights])
+            out.append([_dot_n([col[b] for b in range(nq)], f) for f in full])
         return out
+
+
+def _level_weight(iq, b: int, w: list, nq: int):
+    """Weight of level ``b`` in the stencil ``iq .. iq + 3`` with weights ``w`` (0 outside)."""
+    out = ca.SX(0.0)
+    for c in range(4):
+        if 0 <= b - c <= nq - 4:
+            out = ca.if_else(iq == float(b - c), w[c], out)
+    return out
+
+
+def _dot_n(xs: list, ws: list):
+    """``xs @ ws`` left to right, skipping nothing (exact zeros in ``ws`` add exactly)."""
+    out = xs[0] * ws[0]
+    for a, b in zip(xs[1:], ws[1:], strict=True):
+        out = out + a * b
+    return out
 
 
 class _GatherTable:
@@ -249,9 +274,46 @@ def _face_slots(i, box, w, y, S, L, br, cells):
     return starts, W, dW, G
 
 
-def _face_grad(i, box, w, y, S, L, br, cells, sg, e, ds_dq, table, iq, wrows):
-    """Face ``i``'s ``V1n`` and ``grad V1n`` (N list), as ``_sample1``'s ``_face_grad``."""
+def piece_weights(z: list, hi: list, w: list) -> list:
+    """SX :func:`~vpf_sym.control._orthant_chart.piece_weights` of one point (N list)."""
+    ss = w[0] * w[0]
+    for t in range(1, len(w)):
+        ss = ss + w[t] * w[t]
+    r = ca.sqrt(ss)
+    rs = ca.if_else(r > 0, PIECE * r, 1.0)
+    out = []
+    for t in range(len(w)):
+        d = z[t] - hi[t]
+        tt = clip(0.5 + 0.5 * d / rs, 0.0, 1.0)
+        out.append(ca.if_else(r > 0, tt * tt * (3.0 - 2.0 * tt), ca.if_else(d >= 0, 1.0, 0.0)))
+    return out
+
+
+def _other_piece(b: list, cl: list, z, hi: float, wi, L: float):
+    """Slot stencil (first node, weights, d/du weights) of a box axis on the piece it is not
+    on (``z >= hi``: flat, ``u = z``; else arc, ``u = hi + L atan2(z - hi, w_i)``), that
+    piece's end cubic continued past the break (``_orthant_chart.slot_stencil1`` forced)."""
+    arc = z >= hi
+    h0, h1 = (b[1] - b[0]) / cl[0], (b[2] - b[1]) / cl[1]
+    loc0 = (ca.fmax(z, b[0]) - b[0]) / h0
+    loc1 = (ca.fmin(hi + L * ca.atan2(z - hi, wi), b[2]) - b[1]) / h1
+    j00 = ca.fmin(ca.fmax(ca.floor(loc0) - 1, 0.0), cl[0] - 3.0)
+    j01 = ca.fmin(ca.fmax(ca.floor(loc1) - 1, 0.0), cl[1] - 3.0)
+    w0, dw0 = _weights1(loc0 - j00 - 1)
+    w1, dw1 = _weights1(loc1 - j01 - 1)
+    start = ca.if_else(arc, j00, j01 + cl[0])
+    ws = [ca.if_else(arc, w0[r], w1[r]) for r in range(4)]
+    dws = [ca.if_else(arc, dw0[r] / h0, dw1[r] / h1) for r in range(4)]
+    return start, ws, dws
+
+
+def _face_grad(k: int, box, w, y, S, L, br, cells, sg, e, ds_dq, table, iq, wrows, z, hi, pw,
+               s):
+    """Face ``k``'s ``V1n`` and ``grad V1n`` (N list), as ``_sample1``'s ``_face_eval``
+    (boxes: each slot's term blended over the two pieces in its axis's piece-break layer,
+    one more lookup per slot)."""
     n = len(w)
+    i = ca.SX(float(k))
     starts, W, dW, G = _face_slots(i, box, w, y, S, L, br, cells)
     rows = table.level_rows(i, starts, iq, wrows)
     v1, der, dsv = _contract(rows, W, dW)
@@ -262,6 +324,45 @@ def _face_grad(i, box, w, y, S, L, br, cells, sg, e, ds_dq, table, iq, wrows):
         for t in range(n - 1):
             g = g + der[t] * G[t][kk] * sg[kk]
         grad.append(g)
+    if not box or PIECE <= 0:  # no piece blend (PIECE = 0: switched off in every path)
+        return v1, grad
+    wi = w[k]
+    terms = [[der[t] * G[t][kk] for kk in range(n)] for t in range(n - 1)]
+    dss, eb = dsv, [e[kk] for kk in range(n)]  # plus each blended slot's (other - chosen)
+    tf = clip(ca.fmin(s, 1.0 - s) / PIECE_END, 0.0, 1.0)
+    fade = tf * tf * (3.0 - 2.0 * tf)  # _orthant_chart.end_fade1
+    anylay = ca.SX(0.0)
+    for t in range(n - 1):
+        j = t if t < k else t + 1
+        a = pw[j]
+        lay = ca.logic_and(a > 0, a < 1)
+        anylay = ca.logic_or(anylay, lay)
+        st, ws, dws = _other_piece(br[j], cells[j], z[j], hi[j], wi, L)
+        rows_o = table.level_rows(i, starts[:t] + [st] + starts[t + 1:], iq, wrows)
+        other = _contract(rows_o, W[:t] + [dws] + W[t + 1:], None)[0]
+        ds_o = _contract([r[1:] for r in rows_o], W[:t] + [ws] + W[t + 1:], None)[0]
+        arc = z[j] >= hi[j]
+        bo = ca.if_else(arc, 1.0 - a, a)  # weight of the other piece
+        dss = dss + ca.if_else(lay, bo * (ds_o - dsv), 0.0)
+        wo = [w[kk] if kk != j else ca.if_else(arc, 0.0, z[j] - hi[j]) for kk in range(n)]
+        nw = wo[0] * wo[0]
+        for kk in range(1, n):
+            nw = nw + wo[kk] * wo[kk]
+        nw = ca.sqrt(ca.fmax(nw, 1e-300))
+        eb = [eb[kk] + ca.if_else(lay, bo * fade * (sg[kk] * wo[kk] / nw - e[kk]), 0.0)
+              for kk in range(n)]
+        dA, dF = ca.if_else(arc, der[t], other), ca.if_else(arc, other, der[t])
+        d = z[j] - hi[j]
+        den = d * d + wi * wi
+        tj = (1.0 - a) * dF + a * dA * (L * wi / den)
+        ti = a * dA * (-L * d / den)
+        terms[t] = [ca.if_else(lay, tj if kk == j else ti if kk == k else 0.0, terms[t][kk])
+                    for kk in range(n)]
+    for kk in range(n):
+        acc = terms[0][kk]
+        for t in range(1, n - 1):
+            acc = acc + terms[t][kk]
+        grad[kk] = ca.if_else(anylay, dss * ds_dq * eb[kk] + acc * sg[kk], grad[kk])
     return v1, grad
 
 
@@ -316,7 +417,8 @@ def nd_spatial_sample(fld, x, tag: str) -> SimpleNamespace:
     iq = _level_start(us, nq)
     wq, dwq = _weights1(us - iq - 1)
     wrows = [wq, [v * (nq - 1) for v in dwq]]
-    geo = (box, w, y, S, L, br, cells, sg, e, ds_dq, t1, iq, wrows)
+    pw = piece_weights(z, hi, w) if box and PIECE > 0 else None
+    geo = (box, w, y, S, L, br, cells, sg, e, ds_dq, t1, iq, wrows, z, hi, pw, s)
     # face seams: partition of unity over the faces (_orthant_chart.blend_weights). Each face
     # k is a constant here (its slot axes known, one table lookup each); the chosen face's
     # value and gradient are picked from them (the same arithmetic as the numeric paths'
@@ -324,7 +426,7 @@ def nd_spatial_sample(fld, x, tag: str) -> SimpleNamespace:
     v1 = ca.SX(0.0)
     gi_, gk_ = [ca.SX(0.0)] * n, []
     for k in range(n):
-        vk, gk = _face_grad(ca.SX(float(k)), *geo)[:2]
+        vk, gk = _face_grad(k, *geo)[:2]
         is_i = i == float(k)
         v1 = ca.if_else(is_i, vk, v1)
         gi_ = [ca.if_else(is_i, gk[r], gi_[r]) for r in range(n)]

@@ -12,7 +12,10 @@ tangent coordinate on the arc piece, face ties), face-seam layers (the face blen
 points with one tangent coordinate at or near its chart end, others on the second piece, so
 several faces blend), level ends (Gamma, Gamma_delta_d, Gamma_delta
 exactly, beyond the band), box coordinates exactly on the break between the flat and the arc
-piece, and points inside the obstacle.
+piece, points in a face-seam layer and piece-break layers at once (boxes: one tangent
+coordinate near its chart end, one or two others within the layer ``|z_j - hi_j| < PIECE |w|``
+of their flat/arc break, either side: the piece blend of ``_orthant_chart.face_grad`` inside
+the face blend; there the batch path is compared too), and points inside the obstacle.
 """
 
 from __future__ import annotations
@@ -138,6 +141,17 @@ def _points(fld, rng) -> dict[str, np.ndarray]:
             idx = rng.permutation(n)[: 1 + k % 2]
             p[idx] = np.where(p[idx] > c[idx], fld.chart.hi[idx], fld.chart.lo[idx])
         pts["piece breaks"] = brk
+        both = []  # face-seam layer + piece-break layers of one or two other tangent axes
+        for k in range(24):
+            i = int(rng.integers(n))
+            cols = [j for j in range(n) if j != i]
+            u = np.array([rng.uniform(ch.breaks[j, 0], ch.breaks[j, 2]) for j in cols])
+            t, others = k % (n - 1), rng.permutation(n - 1)
+            u[t] = ch.breaks[cols[t], 2] * (1.0 - 0.05 * rng.uniform())
+            for r in [v for v in others if v != t][: 1 + k % 2]:  # |d_j| <= 0.8 PIECE rho
+                u[r] = ch.breaks[cols[r], 1] + rng.uniform(-0.8, 0.8) * O.PIECE * fld.rho
+            both.append(ch.points(i, u[None], float(rng.uniform(0.02, 0.98)) * DELTA)[0])
+        pts["both layers"] = c + rng.choice([-1.0, 1.0], size=(24, n)) * (np.array(both) - c)
     return pts
 
 
@@ -156,6 +170,7 @@ def test_compiled_sample_equals_python_path(field, lac):
     rng = np.random.default_rng(11)
     fld = field.with_lac(_lac(field, lac, rng)) if lac != "none" else field
     names = ("q", "Qn", "V2n", "V2t", "Qt", "chi_T", "eta")
+    c0 = fld.chart.c
     for kind, xs in _points(fld, rng).items():
         for x in xs:
             fast = O.sample1_compiled(fld, x[None])
@@ -168,6 +183,13 @@ def test_compiled_sample_equals_python_path(field, lac):
                 assert np.shape(a) == np.shape(b), f"{nm} shape at {kind}"
                 err = _rel(a, b)
                 assert err <= FAST_TOL, f"{nm} at {kind} point {x}: {a} vs {b} ({err:.2e})"
+        if kind == "both layers":  # the batch path's piece and face blends
+            z = c0 + np.abs(xs - c0)
+            a = O.piece_weights(z, fld.chart.hi, fld.chart.weights(z))
+            assert np.all(np.any((a > 0) & (a < 1), axis=1)), "points off the piece layers"
+            batch = fld.sample(xs).Qn
+            for x, b in zip(xs, batch, strict=True):
+                assert _rel(b, fld._sample1(x[None]).Qn[0]) <= BATCH_TOL, f"batch at {x}"
 
 
 def test_sample_uses_the_kernel_and_the_switch_restores_python(field, monkeypatch):

@@ -1,4 +1,4 @@
-"""``Q_n`` of the N-D orthant table fields across the face seams (issue #4).
+"""``Q_n`` of the N-D orthant table fields across the face seams and piece breaks (issue #4).
 
 Two faces' tangential interpolants meet at ``w_i = w_j`` (the end ``b2`` of the tangent
 axis's second piece); their slopes along ``e_i - e_j`` differ, so the one-face gradient jumps
@@ -15,6 +15,16 @@ by ~10 % of ``C``, far more than a BEM table's, so an unblended seam shows a jum
   the one-face one bit for bit; inside them it is ``sum_k a_k grad_k / sum_k a_k`` with
   ``grad_k`` recomputed here from ``OrthantChart.coords`` and ``_interp`` per face;
 * on Gamma the blend keeps ``Q_n = e_n`` (every face's gradient is along ``e_n`` there).
+
+Piece breaks (boxes): each tangent axis has a flat piece (``u_j = z_j``) and an arc piece
+(``u_j = hi_j + L atan2(z_j - hi_j, w_i)``); at ``z_j = hi_j`` the interpolant is C0 but its
+slope and the chart gradient change. Each slot's term of the gradient is blended over the two
+pieces in the layer ``|z_j - hi_j| < PIECE |w|`` (:func:`~vpf_sym.control._orthant_chart.
+piece_weights`, :func:`~vpf_sym.control._orthant_chart.face_grad`): one-sided limits at random
+break points agree in all paths (and not for the one-piece gradient); away from both kinds of
+layer the gradient is the old one bit for bit; inside, it equals a reference rebuilt here from
+both pieces' forced stencils (``_interp(force=...)``) and their continued charts, composed with
+the face partition of unity; the twin gives the same at points in both layers at once.
 """
 
 from __future__ import annotations
@@ -80,15 +90,61 @@ def _build(name: str) -> S.NdSpatialBandField:
                                 _table(ch, S.NQ2, 1.0, rng), kappa, kappa + INNER, None, None)
 
 
-def _face_grad(fld, x: np.ndarray, face: np.ndarray) -> np.ndarray:
-    """Face ``face``'s table gradient (m, N) at ``x`` (m, N): the one-face formula."""
+def _face_grad(fld, x: np.ndarray, face: np.ndarray, pieces: bool = True) -> np.ndarray:
+    """Face ``face``'s table gradient (m, N) at ``x`` (m, N): the one-face, one-piece formula
+    (``pieces=False``, the old code) or (boxes) the piece blend: slot ``t``'s term
+    ``(1 - a) D_F e_j + a D_A (g_j e_j + g_i e_i)``, and in the level term ``F_s s' e`` both
+    ``F_s`` and ``e`` with ``sum_t ((1 - a) X_F + a X_A - X)`` added; ``D``, ``F_s`` of the
+    flat / arc piece from its forced stencil at its continued chart coordinate (``u = z_j`` /
+    ``hi_j + L atan2(z_j - hi_j, w_i)``), ``e`` of the piece the normal of ``w`` with ``w_j``
+    set to 0 / ``z_j - hi_j``; ``a`` the arc weight of ``piece_weights``."""
+    ch = fld.chart
     d, _, e = fld.region.closest(x)
-    c = fld.chart.c
+    c = ch.c
     sg = np.where(x >= c, 1.0, -1.0)
-    _, u, gu, cols = fld.chart.coords(c + np.abs(x - c), face)
+    z = c + np.abs(x - c)
+    _, u, gu, cols = ch.coords(z, face)
     s, ds_dq = S._qmap(d - fld.rho, 0.0, fld.delta, fld.kappa1)
-    _, du, dsv = O._interp(fld.F1, fld.chart, face, u, cols, s)
-    return (dsv * ds_dq)[:, None] * e + sg * np.einsum("mt,mtk->mk", du, gu)
+    _, du, dsv = O._interp(fld.F1, ch, face, u, cols, s)
+    if not pieces or ch.kind != "box":
+        return (dsv * ds_dq)[:, None] * e + sg * np.einsum("mt,mtk->mk", du, gu)
+    m, r = len(x), np.arange(len(x))
+    w = ch.weights(z)
+    a_all, wi = O.piece_weights(z, ch.hi, w), w[r, face]
+    term, fs, en = np.zeros_like(x), dsv.copy(), e.copy()
+    fade = np.array([O.end_fade1(float(v)) for v in s])
+    for t in range(fld.dim - 1):
+        j = cols[:, t]
+        zj, hj, a = z[r, j], ch.hi[j], a_all[r, j]
+        dd = zj - hj
+        uf, ua = u.copy(), u.copy()
+        uf[:, t], ua[:, t] = zj, hj + ch.L * np.arctan2(dd, wi)
+        _, dF, sF = O._interp(fld.F1, ch, face, uf, cols, s, force=(t, np.zeros(m, int)))
+        _, dA, sA = O._interp(fld.F1, ch, face, ua, cols, s, force=(t, np.ones(m, int)))
+        den = dd * dd + wi * wi
+        term[r, j] += (1.0 - a) * dF[:, t] + a * dA[:, t] * ch.L * wi / den
+        term[r, face] += a * dA[:, t] * (-ch.L * dd / den)
+        fs += (1.0 - a) * sF + a * sA - dsv
+        wf, wa = w.copy(), w.copy()
+        wf[r, j], wa[r, j] = 0.0, dd
+        ef = sg * wf / np.linalg.norm(wf, axis=1)[:, None]
+        ea = sg * wa / np.linalg.norm(wa, axis=1)[:, None]
+        en += fade[:, None] * (
+            (1.0 - a)[:, None] * ef + a[:, None] * ea - e)
+    return (fs * ds_dq)[:, None] * en + sg * term
+
+
+def _piece_layer(fld, x: np.ndarray) -> np.ndarray:
+    """(m,): some tangent axis of the chosen face is in its piece-break layer (boxes)."""
+    ch = fld.chart
+    if ch.kind != "box":
+        return np.zeros(len(x), bool)
+    z = ch.c + np.abs(x - ch.c)
+    w = ch.weights(z)
+    a = O.piece_weights(z, ch.hi, w)
+    lay = (a > 0) & (a < 1)
+    lay[np.arange(len(x)), np.argmax(w, axis=1)] = False
+    return lay.any(axis=1)
 
 
 def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -96,8 +152,11 @@ def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
 
 
-def _seam_pairs(fld, m: int, rng, q: np.ndarray | None = None) -> np.ndarray:
-    """(2, m, N): points just before / after a random face seam (face ``i`` -> ``j``)."""
+def _seam_pairs(fld, m: int, rng, q: np.ndarray | None = None, col: int = 2,
+                near_break: int = 0) -> np.ndarray:
+    """(2, m, N): points just before / after a random face seam (face ``i`` -> ``j``,
+    ``col = 2``) or piece break (``col = 1``); ``near_break`` other tangent coordinates put
+    within 0.3 PIECE rho of their piece break (in its layer: |w| >= rho)."""
     ch, n = fld.chart, fld.dim
     out = np.empty((2, m, n))
     qs = rng.uniform(0.05, 0.95, m) * DELTA if q is None else q
@@ -107,9 +166,12 @@ def _seam_pairs(fld, m: int, rng, q: np.ndarray | None = None) -> np.ndarray:
         t = int(rng.integers(n - 1))
         j = cols[t]
         u = np.array([rng.uniform(ch.breaks[k, 0], ch.breaks[k, 2]) for k in cols])
+        others = [k for k in range(n - 1) if k != t]
+        for k in rng.permutation(others)[:near_break]:
+            u[k] = ch.breaks[cols[k], 1] + rng.uniform(-0.3, 0.3) * O.PIECE * ch.rho
         uu = np.tile(u, (2, 1))
         h = SEAM_H * (ch.breaks[j, 2] - ch.breaks[j, 0])
-        uu[0, t], uu[1, t] = ch.breaks[j, 2] - h, ch.breaks[j, 2] + h
+        uu[0, t], uu[1, t] = ch.breaks[j, col] - h, ch.breaks[j, col] + h
         pts = ch.points(i, uu, float(qs[r]))
         sgn = rng.choice([-1.0, 1.0], n)  # any orthant
         out[:, r] = ch.c + sgn * (pts - ch.c)
@@ -136,16 +198,33 @@ def test_one_sided_limits_agree_at_face_seams(field):
         assert jump.max() <= SEAM_TOL_DEG, f"{name}: seam jump {jump.max():.3g} deg"
 
 
-def _one_face(fld, x: np.ndarray) -> np.ndarray:
+def _one_face(fld, x: np.ndarray, pieces: bool = True) -> np.ndarray:
     c = fld.chart.c
     w = fld.chart.weights(c + np.abs(x - c))
-    return _face_grad(fld, x, np.argmax(w, axis=1))
+    return _face_grad(fld, x, np.argmax(w, axis=1), pieces)
+
+
+def test_one_sided_limits_agree_at_piece_breaks(field):
+    if field.chart.kind != "box":  # rays: one chart across u_j = 1/2 (jumps ~0.01 deg, BEM)
+        assert not _piece_layer(field, _seam_pairs(field, 10, np.random.default_rng(5),
+                                                   col=1)[0]).any()
+        return
+    rng = np.random.default_rng(5)
+    before, after = _seam_pairs(field, 60, rng, col=1)
+    old = _angle_deg(_one_face(field, before, False), _one_face(field, after, False))
+    assert np.median(old) > OLD_JUMP_DEG, f"stand-in breaks too mild: {np.median(old):.3g}"
+    qa, qb = _paths(field, before), _paths(field, after)
+    for name in qa:
+        jump = _angle_deg(qa[name], qb[name])
+        assert jump.max() <= SEAM_TOL_DEG, f"{name}: piece-break jump {jump.max():.3g} deg"
 
 
 def test_blend_is_the_face_partition_of_unity_and_only_in_the_layers(field):
     rng = np.random.default_rng(2)
     n, c = field.dim, field.chart.c
-    near = _seam_pairs(field, 40, rng)[0]
+    near = np.concatenate([_seam_pairs(field, 30, rng)[0],  # face seams, piece breaks, both
+                           _seam_pairs(field, 20, rng, col=1)[0],
+                           _seam_pairs(field, 20, rng, near_break=1)[0]])
     d = rng.normal(size=(200, n))
     d /= np.linalg.norm(d, axis=1)[:, None]
     # random band points: rays from the centre at random levels (bisection on q_n)
@@ -163,10 +242,13 @@ def test_blend_is_the_face_partition_of_unity_and_only_in_the_layers(field):
     assert 10 <= inside.sum() <= len(x) - 10, "need points in and out of the layers"
     ref = np.zeros_like(x)
     for k in range(n):
-        ref += a[:, k][:, None] * _face_grad(field, x, np.full(len(x), k))
+        on = a[:, k] > 0
+        ref[on] += a[on, k][:, None] * _face_grad(field, x[on], np.full(on.sum(), k))
     ref /= a.sum(axis=1)[:, None]
     got = field.grad_V1n(x)
-    assert np.array_equal(got[~inside], _one_face(field, x[~inside]))
+    plain = ~inside & ~_piece_layer(field, x)
+    assert 10 <= plain.sum() <= len(x) - 20, "need points in and out of the piece layers"
+    assert np.array_equal(got[plain], _one_face(field, x[plain], False))
     scale = np.linalg.norm(ref, axis=1)
     assert np.max(np.linalg.norm(got - ref, axis=1) / scale) <= PATH_TOL
     qn = -ref / scale[:, None]
@@ -177,7 +259,9 @@ def test_blend_is_the_face_partition_of_unity_and_only_in_the_layers(field):
 
 def test_gamma_keeps_hopf_at_seams(field):
     rng = np.random.default_rng(3)
-    x = _seam_pairs(field, 20, rng, q=np.zeros(20)).reshape(-1, field.dim)
+    x = np.concatenate([_seam_pairs(field, 20, rng, q=np.zeros(20)).reshape(-1, field.dim),
+                        _seam_pairs(field, 10, rng, q=np.zeros(10), col=1,
+                                    near_break=1).reshape(-1, field.dim)])
     e = field.region.closest(x)[2]
     for name, q in _paths(field, x).items():
         err = np.max(np.abs(np.sum(q * e, axis=1) - 1.0))  # V1n falls outward: Q_n = e_n
@@ -196,9 +280,11 @@ def test_sx_twin_blends_like_the_numeric_paths(name):
     xs = ca.SX.sym("x", fld.dim)
     f = ca.Function("qn", [xs], [nd_spatial_sample(fld, xs, "t").Qn])
     rng = np.random.default_rng(4)
-    x = _seam_pairs(fld, 15, rng).reshape(-1, fld.dim)
+    x = _seam_pairs(fld, 15, rng, near_break=1).reshape(-1, fld.dim)
     w = fld.chart.weights(fld.chart.c + np.abs(x - fld.chart.c))
     assert np.all(O.blend_weights(w, np.argmax(w, axis=1)).sum(axis=1) > 1.0)
+    if fld.chart.kind == "box":  # also in a piece-break layer: both blends at once
+        assert np.all(_piece_layer(fld, x))
     for p in x:
         got = np.asarray(f(p)).ravel()
         ref = fld._sample1(p[None]).Qn[0]
