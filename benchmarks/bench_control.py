@@ -303,8 +303,10 @@ def _nd6_loop(pickle_in: str | None, pickle_out: str | None) -> None:
     print("|---|---|---|---|---|---|---|")
     for mode in ("vpf", "spf"):
         scm = dataclasses.replace(sc, steering=dataclasses.replace(sc.steering, mode=mode))
-        if mode == "spf":  # the stall sits on a chart-face seam, where the table's Q_n jumps
-            # (median 3 deg): at rtol 1e-8 DOP853 chatters for > 15 min; 1e-4 takes ~80 s
+        if mode == "spf":  # the stall sits where the table's Q_n jumps across interior level
+            # nodes (the level stencils switch: median 0.56, max 26 deg; face seams and piece
+            # breaks are blended since session 6): at rtol 1e-8 DOP853 chatters for > 20 min
+            # (stopped twice); 1e-4 takes 80-144 s
             scm = dataclasses.replace(scm, sim=dataclasses.replace(scm.sim, rtol=1e-4,
                                                                    atol=1e-6))
         t = time.perf_counter()

@@ -14,6 +14,9 @@ The same arithmetic as ``NdSpatialBandField._sample1`` of :mod:`~vpf_sym.control
 * the ``4^N`` block of ``F1`` contracted level axis first, then the slots last to first, into
   the value, the ``N - 1`` slot derivatives and ``d/ds`` (the numeric path contracts slot 0
   first: the two differ by the rounding of the summation order only, ~1e-16 relative);
+  ``d/ds`` of every contraction floored as :mod:`~vpf_sym.control._slope_floor`
+  (``_secant``: the level secant row; ``_reference``: the same stencil nodes under the slots'
+  hat weights, their products in ``hw``; ``_floor``: the C1 max);
   ``F2`` (``V2n``) the same with value rows only;
 * ``grad V1n = F_s s' e + sum_t F_t (g_t sg)``, blended over the faces near a face seam
   (``sum_k a_k grad_k / sum_k a_k``, :func:`~vpf_sym.control._orthant_chart.blend_weights`,
@@ -45,9 +48,11 @@ import math
 import numba as nb
 import numpy as np
 
-# compile-time constants: numba's disk cache keys on this file, so after changing either
-# in _orthant_chart, touch this file (or clear __pycache__) or the old kernels are reused
+# compile-time constants: numba's disk cache keys on this file, so after changing any of
+# them in _orthant_chart or _slope_floor, touch this file (or clear __pycache__) or the old
+# kernels are reused
 from vpf_sym.control._orthant_chart import BLEND, PIECE, PIECE_END
+from vpf_sym.control._slope_floor import floor_slope1
 
 _NF = 9  # scalars at the head of fgeo
 
@@ -246,12 +251,61 @@ def _slots(i, box, w, y, S, L, br, cells, start, W, dW, gj, gi, jax):
 
 
 @nb.njit(cache=True)
-def _contract(i, F1, start, W, dW, iq, wq, dwq, nmax, offs, val, sd, der):
+def _secant(us, iq, nq, r):
+    """``_slope_floor.secant_row1``: level weights of the reference slope (into ``r``)."""
+    k = min(max(math.floor(us), 0), nq - 2)
+    t = min(max(us - k, 0.0), 1.0)
+    S = t * t * (3.0 - 2.0 * t)
+    off = k - iq
+    o2 = off if k + 1 >= nq - 1 else off + 1
+    for a in range(4):
+        r[a] = 0.0
+    r[off] -= 1.0 - S
+    r[off + 1] += 1.0 - S
+    r[o2] -= S
+    r[o2 + 1] += S
+    for a in range(4):
+        r[a] = r[a] * (nq - 1)
+
+
+_floor = nb.njit(cache=True)(floor_slope1)  # the floored level slope, compiled as it stands
+
+
+@nb.njit(cache=True)
+def _reference(Ff, offs, wr, W, hw):
+    """Reference level slope of the stencil nodes ``offs``: level weights ``wr``, the slots'
+    hat weights (``_slope_floor.hat_row1`` of ``W[t]``; products into ``hw``, C order)."""
+    d1 = W.shape[0]
+    hw[0] = 1.0
+    size = 1
+    h = np.empty(4)
+    for t in range(d1):
+        up = min(max(W[t, 2] + 2.0 * W[t, 3] - W[t, 0], -1.0), 2.0)
+        for a in range(4):
+            x = min(abs(up - (a - 1.0)), 1.0)
+            h[a] = 1.0 - x * x * (3.0 - 2.0 * x)
+        for g in range(size - 1, -1, -1):
+            hg = hw[g]
+            for a in range(4):
+                hw[4 * g + a] = hg * h[a]
+        size *= 4
+    ref = 0.0
+    w0, w1, w2, w3 = wr[0], wr[1], wr[2], wr[3]
+    for node in range(len(offs)):
+        if hw[node] != 0.0:
+            o = offs[node]
+            ref += hw[node] * (Ff[o] * w0 + Ff[o + 1] * w1 + Ff[o + 2] * w2 + Ff[o + 3] * w3)
+    return ref
+
+
+@nb.njit(cache=True)
+def _contract(i, F1, start, W, dW, iq, wq, dwq, nmax, offs, val, sd, der, wr, hw):
     """Face ``i``'s stencil block contracted level axis first, then the slots last to first:
     the value (returned), ``d/ds`` in ``sd[0]``, the slot derivatives in ``der[:, 0]``."""
     d1 = len(start)
     _offsets(i, start, nmax, F1.shape[1], F1.shape[2], iq, offs)
     _gather(F1.ravel(), offs, wq, dwq, val, sd, True)
+    ref = _reference(F1.ravel(), offs, wr, W, hw)
     size = 4**d1
     for t in range(d1 - 1, -1, -1):  # contract slot t (the last remaining axis), in place
         size //= 4
@@ -265,19 +319,20 @@ def _contract(i, F1, start, W, dW, iq, wq, dwq, nmax, offs, val, sd, der):
             for tt in range(t + 1, d1):
                 der[tt, g] = (der[tt, b] * W[t, 0] + der[tt, b + 1] * W[t, 1]
                               + der[tt, b + 2] * W[t, 2] + der[tt, b + 3] * W[t, 3])
+    sd[0] = _floor(sd[0], ref)  # the Gamma_delta end: positive floor (_slope_floor)
     return val[0]
 
 
 @nb.njit(cache=True)
 def _face_grad(i, F1, start, W, dW, gj, gi, jax, iq, wq, dwq, ds_dq, e, sg, nmax, offs, val,
-               sd, der, grad, box, z, hi, w, L, br, cells, pw, s):
+               sd, der, grad, box, z, hi, w, L, br, cells, pw, s, wr, hw):
     """Face ``i``'s ``V1n`` (returned) and ``grad V1n`` (into ``grad``) from its slot
     stencils; a slot whose axis is in a piece-break layer (``0 < pw_j < 1``, boxes) gets the
     blend of the two pieces' terms (``_orthant_chart.face_grad``): one more contraction with
     that slot on the other piece."""
     n = len(e)
     d1 = n - 1
-    v1 = _contract(i, F1, start, W, dW, iq, wq, dwq, nmax, offs, val, sd, der)
+    v1 = _contract(i, F1, start, W, dW, iq, wq, dwq, nmax, offs, val, sd, der, wr, hw)
     k0 = sd[0] * ds_dq
     dp = np.empty(d1)
     for t in range(d1):
@@ -317,7 +372,7 @@ def _face_grad(i, F1, start, W, dW, gj, gi, jax, iq, wq, dwq, ds_dq, e, sg, nmax
                 Wo[tt, r], dWo[tt, r] = W[tt, r], dW[tt, r]
         sto[t] = _stencil(br[3 * j], br[3 * j + 1], br[3 * j + 2], cells[2 * j],
                           cells[2 * j + 1], uo, 0 if arc else 1, Wo[t], dWo[t])
-        _contract(i, F1, sto, Wo, dWo, iq, wq, dwq, nmax, offs, val, sd, der)
+        _contract(i, F1, sto, Wo, dWo, iq, wq, dwq, nmax, offs, val, sd, der, wr, hw)
         other = der[t, 0]
         dA, dF = (dp[t], other) if arc else (other, dp[t])
         den = d * d + wi * wi
@@ -408,12 +463,15 @@ def sample1(x, fgeo, igeo, F1, F2, lac_pts, lac_lab, lac_vec, lac_mat):
     iq = _level_start(us, nq)
     wq, dwq = np.empty(4), np.empty(4)
     _weights(us - iq - 1, wq, dwq)
+    wr = np.empty(4)  # the reference slope's level weights (_slope_floor)
+    _secant(us, iq, nq, wr)
     for r in range(4):
         dwq[r] = dwq[r] * (nq - 1)
     m = 4**d1
     val, sd = np.empty(m), np.empty(m)
     der = np.empty((d1, max(m // 4, 1)))
     offs = np.empty(m, np.int64)
+    hw = np.empty(m)  # the reference's slot hat-weight products
     grad = np.empty(n)
     pw = np.empty(n)  # piece breaks: arc weights per axis (_orthant_chart.piece_weights)
     if box:
@@ -424,7 +482,7 @@ def sample1(x, fgeo, igeo, F1, F2, lac_pts, lac_lab, lac_vec, lac_mat):
         for t in range(n):
             pw[t] = _piece(z[t] - hi[t], r)
     v1 = _face_grad(i, F1, start, W, dW, gj, gi, jax, iq, wq, dwq, ds_dq, e, sg, nmax,
-                    offs, val, sd, der, grad, box, z, hi, w, L, br, cells, pw, s)
+                    offs, val, sd, der, grad, box, z, hi, w, L, br, cells, pw, s, wr, hw)
     # face seams: partition of unity over the faces (_orthant_chart.blend_weights)
     asum = 1.0
     for k in range(n):
@@ -447,7 +505,8 @@ def sample1(x, fgeo, igeo, F1, F2, lac_pts, lac_lab, lac_vec, lac_mat):
             if ak > 0:
                 _slots(k, box, w, y, S, L, br, cells, startk, Wk, dWk, gjk, gik, jaxk)
                 _face_grad(k, F1, startk, Wk, dWk, gjk, gik, jaxk, iq, wq, dwq, ds_dq, e,
-                           sg, nmax, offs, val, sd, der, gk, box, z, hi, w, L, br, cells, pw, s)
+                           sg, nmax, offs, val, sd, der, gk, box, z, hi, w, L, br, cells, pw, s,
+                           wr, hw)
                 for kk in range(n):
                     tot[kk] += ak * gk[kk]
                 asum += ak

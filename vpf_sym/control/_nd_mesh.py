@@ -58,12 +58,13 @@ MIRROR_MAX_PATCHES = {5: 1500, 6: 500}  # mirror solve: unknown patches per surf
 MIRROR_DEFAULT = {5: True, 6: False}  # mirrored boxes harmonic by default (bands.py)? N = 6
 # not yet: the ur5 box build passes every check of build_nd_field (decrease, end slopes,
 # capacity bracket) in 114-163 s (sparse level 4, value-only mirror sums: _spatial_nd
-# docstring), but its Q_n jumps across the chart's face seams (median 4.5 deg, 90 % 15 deg,
-# max ~100 deg; piece breaks 2.5 / 13 / ~60 deg) and points inward (Q_n . e_n < 0) at 24 of
-# 4000 points at 0.8 delta near 6-axis corners and 39 of 4000 on Gamma_delta (session 5,
-# `bench_control.py --seams`): the distance field (Q_n = e_n, continuous) is the safer
-# default until the chart interpolates seam-consistently (face seams: blended since, jumps
-# <= 3.3e-6 deg; piece breaks and the Gamma_delta end: not yet). build_nd_field builds it on
+# docstring); its Q_n is now continuous across the face seams and piece breaks (blends,
+# <= 3.8e-6 deg) and points outward (Q_n . e_n > 0 at 20,000 points at each of q / delta = 1,
+# 0.97, 0.9, 0.8, 0.6, 0.4: _slope_floor; it pointed inward at 243 / 141 of them on
+# Gamma_delta / at 0.8 delta), and in the ur5 loop VPF reaches and SPF stalls at rtol 1e-4,
+# but Q_n still jumps across the interior level nodes (level-stencil switches: median 0.56,
+# 90 % 7.3, max 26 deg) and SPF at the default rtol 1e-8 chatters for > 20 min (session 6):
+# the distance field (Q_n = e_n, continuous) stays the default. build_nd_field builds it on
 # request
 
 

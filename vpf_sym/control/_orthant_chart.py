@@ -63,6 +63,17 @@ box 0.23 / 0.38 / 3.9 -> 0.23 / 0.37 / 3.2 deg, 5-D 0.65 / 1.19 / 8.5 -> 0.69 / 
 6-D 4.8 / 7.9 / 74 -> 4.6 / 7.6 / 74; ``PIECE`` 0.1 moves more (4-D median 0.27, 5-D 0.72)
 and 0.02 makes the layers steep for the same gain.
 
+Gamma_delta end (issue #4, session 6). Every level slope ``d/ds`` that :func:`_interp`
+returns (each face's, each forced piece's, so both blends inherit it) is floored by
+:mod:`._slope_floor`: ``F_s -> -smax(-F_s, -FLOOR r)``, ``r`` the stencil's level secants
+under nonnegative C1 hat weights, negative wherever the table columns decrease, so ``Q_n .
+e_n > 0`` on box charts (the tangential cubic weights' negative lobes had mixed very unequal
+node slopes into a positive one: 6-D ur5 box, ``Q_n`` inward at 243 of 20,000 points on
+Gamma_delta), and ``F_s`` bit for bit where it is at least 3/4 of ``r``. Still open: at the
+interior level nodes the level stencil switches (:func:`level_start`) and ``F_s`` jumps
+there, so ``Q_n`` does across those level surfaces (6-D ur5 box, 300 crossings at a 1e-9
+step: median 0.56, 90 % 7.3, max 26 deg; 5-D box stand-in: none seen).
+
 :func:`sample1_compiled` is the control loop's one-point ``sample`` of a field on this chart,
 the compiled kernel of :mod:`._jit_orthant` (same arithmetic as
 ``NdSpatialBandField._sample1``, 10-15x faster at N = 5, 6); it returns None where numba is
@@ -80,6 +91,7 @@ from types import ModuleType
 import numpy as np
 
 from vpf_sym.control._grid import _weights, _weights1
+from vpf_sym.control._slope_floor import floor_slope, hat_rows, secant_rows
 from vpf_sym.control.fields import C_V1N, FieldSample
 from vpf_sym.control.obstacles import Region
 
@@ -340,7 +352,11 @@ def _interp(F: np.ndarray, ch: OrthantChart, face, u, cols, s, deriv: bool = Tru
     if not deriv:
         return R[:, 0], None, None
     ders = [R[:, 1 << (d1 - t)] for t in range(d1 + 1)]  # axis t set to its derivative row
-    return R[:, 0], np.stack(ders[:d1], axis=1), ders[d1]
+    # Gamma_delta end: the level slope floored by the nonnegative-weight reference (_slope_floor)
+    P = np.einsum("m...a,ma->m...", blk, secant_rows(us, iq0, nq))
+    for w in W[:d1]:
+        P = np.einsum("ma...,ma->m...", P, hat_rows(w))
+    return R[:, 0], np.stack(ders[:d1], axis=1), floor_slope(ders[d1], P)
 
 
 def face_grad(F: np.ndarray, ch: OrthantChart, z: np.ndarray, face, s, ds_dq, e, sg,

@@ -58,13 +58,16 @@ direct BEM at 0.15 <= q_n/delta <= 0.85: V1n mean 3.6e-3 C, max 2.6e-2 C, Q_n me
 max 11.7 deg (e_n: mean 15 deg); 0.05-0.15: V1n max 8.6e-2 C, Q_n mean 6.8, max 31 deg
 (where the direct P0 evaluation is itself unreliable). ``Q_n = e_n`` on Gamma (1e-6 deg at
 4000 random points); on Gamma_delta at 28 of 4000 points near corners with 4+ curved axes
-``Q_n = -e_n``: V1n there is ~1e-4 C (a 6-D point-charge profile) and the tangential cubic
-interpolation dips below 0 (min -3.6e-4 C at 0.97 delta); ``u_l`` vanishes on Gamma_delta
-(V2n = 0). History: session 4 (sparse level 3, the generic evaluation at 36-100 ms per
-point, load 7-9): graded levels 687 s with ``Q_n = -e_n`` on Gamma (BEM V > C within 0.06
-delta of Gamma), uniform levels 1351 s failing the end-slope check (combination error), then
-with the end-slope repair rule (run in session 5): 666 s, 151,274 BEM points (46,080 columns
-repaired, 41,800 of them V2n), flux 2.62, Q_n max 26 deg: hence level 4 and no V2n repair.
+``Q_n`` was ``-e_n`` (the tangential cubic weights mixing end slopes that differ 300x into a
+positive one; V1n there is ~1e-4 C, a 6-D point-charge profile, and the tangential cubic dips
+below 0, min -3.6e-4 C at 0.97 delta): the level-slope floor of :mod:`._slope_floor` (session
+6) keeps ``Q_n . e_n > 0`` (0 of 20,000 points at each of q / delta = 1, 0.97, 0.9, 0.8, 0.6,
+0.4); ``u_l`` vanishes on Gamma_delta (V2n = 0). History: session 4 (sparse level 3, the
+generic evaluation at 36-100 ms per point, load 7-9): graded levels 687 s with ``Q_n = -e_n``
+on Gamma (BEM V > C within 0.06 delta of Gamma), uniform levels 1351 s failing the end-slope
+check (combination error), then with the end-slope repair rule (run in session 5): 666 s,
+151,274 BEM points (46,080 columns repaired, 41,800 of them V2n), flux 2.62, Q_n max 26 deg:
+hence level 4 and no V2n repair.
 Accuracy against a direct evaluation of the same BEM solution at band points with
 0.15 <= q_n/delta <= 0.85 (``benchmarks/bench_control.py --nd 5 6``):
 5-D ellipsoid ``V1n`` mean 5.9e-4 C, max 2.6e-3 C, ``Q_n`` mean 0.4 deg, max 2.9 deg (the
@@ -88,7 +91,11 @@ gradient (session 5, issue #4, :mod:`._orthant_chart` docstring: a partition of 
 the faces within ``w_k / w_max > 1 - BLEND``), which makes ``Q_n`` continuous across the face
 seams, and the piece blend of session 6 (same docstring: the flat / arc pieces of each box
 axis within ``|z_j - hi_j| < PIECE |w|``), which makes it continuous across the piece breaks
-(the Gamma_delta end is not blended); the loop has not been re-run since. Build times
+and the level-slope floor (:mod:`._slope_floor`). Re-run (session 6, load 1-3): VPF
+reaches (error 1.55e-3, no penetration, clearance 0.309, 9-13 s); SPF stalls at rtol 1e-4
+(error 1.49, clearance 0.272, no penetration, 144 s) but at the default rtol 1e-8 still runs
+> 20 min: ``Q_n`` still jumps across the interior level nodes, where the level cubic's stencil
+switches (median 0.56, 90 % 7.3, max 26 deg at 300 crossings; :mod:`._orthant_chart`). Build times
 (load 3-8 on 2 cores, compiled N-D BEM): 5-D ellipsoid ~0.5-2 min, 5-D box ~1-4 min
 (mirror solve; 26 s for MIRROR_H[5] = 0.8), 6-D ellipsoid ~0.5-3 min (37 s at load ~1,
 session 5), 6-D box ~2-3 min (114 s at load 1-2.7, 163 s at load 2.2-4.6).
@@ -132,6 +139,7 @@ from vpf_sym.control._orthant_chart import (
     sample1_compiled,
     slot_stencil1,
 )
+from vpf_sym.control._slope_floor import floor_slope1, hat_row1, secant_row1
 from vpf_sym.control._spatial import GRADING, _qlevels, _qmap, _qmap1
 from vpf_sym.control.fields import C_V1N, BandField, FieldSample, NdLac, _NdLacMixin
 from vpf_sym.control.obstacles import Box, Ellipsoid, Region
@@ -287,7 +295,7 @@ class NdSpatialBandField(_NdLacMixin, BandField):
         blend of the two pieces' terms (:func:`~._orthant_chart.face_grad`)."""
         F1, n = self._lists()[5], self.dim
         sl, W2, G = self._face_slots(i, w, y)
-        R = _contract(F1[tuple(sl) + (slice(iq, iq + 4),)], W2 + [Wq]).ravel()
+        R = _floored(F1[tuple(sl) + (slice(iq, iq + 4),)], W2, Wq)
         grad = self._face_grad(R, ds_dq, e, G, sg)
         lay = [] if pw is None else [t for t in range(n - 1)
                                      if 0.0 < pw[t if t < i else t + 1] < 1.0]
@@ -303,7 +311,7 @@ class NdSpatialBandField(_NdLacMixin, BandField):
                 start, wt, dwt = slot_stencil1(br[j], cells[j], uo, 0 if arc else 1)
                 slo, W2o = list(sl), list(W2)
                 slo[t + 1], W2o[t] = slice(start, start + 4), np.array([wt, dwt])
-                Ro = _contract(F1[tuple(slo) + (slice(iq, iq + 4),)], W2o + [Wq]).ravel()
+                Ro = _floored(F1[tuple(slo) + (slice(iq, iq + 4),)], W2o, Wq)
                 other, prim = float(Ro[1 << (n - 1 - t)]), float(R[1 << (n - 1 - t)])
                 dA, dF = (prim, other) if arc else (other, prim)
                 _, gj, gi = piece_variant1(z[j], hi[j], wi, L, True)
@@ -357,7 +365,7 @@ class NdSpatialBandField(_NdLacMixin, BandField):
         us = s * (nq - 1)
         iq = level_start1(us, nq)
         wq, dwq = _weights1(us - iq - 1)
-        Wq = np.array([wq, [v * (nq - 1) for v in dwq]])
+        Wq = np.array([wq, [v * (nq - 1) for v in dwq], secant_row1(us, iq, nq)])
         pw = None
         if box:  # piece breaks: arc weights per axis (_orthant_chart.piece_weights)
             r = math.sqrt(sum(v * v for v in w))
@@ -410,6 +418,16 @@ class NdSpatialBandField(_NdLacMixin, BandField):
         v2t = np.clip(2.0 * v1 / C_V1N, 0.0, 1.0)
         qt, chi, eta = self._lac_eval(x, Qn, q)
         return FieldSample(q, Qn, v2, v2t, qt, chi, eta)
+
+
+def _floored(blk: np.ndarray, W2: list, Wq: np.ndarray) -> np.ndarray:
+    """One face's (or piece's) contraction ``R`` (2^N,) of the stencil block ``blk`` with the
+    slot rows ``W2`` (value, d/du) and the level rows ``Wq[:2]``, its level slope ``R[1]``
+    floored by the reference of ``Wq[2]`` and the slots' hat rows (:mod:`._slope_floor`)."""
+    R = _contract(blk, W2 + [Wq[:2]]).ravel()
+    ref = _contract(blk, [np.array([hat_row1(w[0])]) for w in W2] + [Wq[2:]]).ravel()[0]
+    R[1] = floor_slope1(float(R[1]), float(ref))
+    return R
 
 
 def _contract(blk: np.ndarray, W: list) -> np.ndarray:

@@ -24,8 +24,12 @@ Mirrors, operation for operation, ``NdSpatialBandField._sample1`` (the single-po
   each face's slot terms, level slope and normal blended over the flat / arc pieces of the
   box axes in a piece-break layer (:func:`~vpf_sym.control._orthant_chart.face_grad`; every
   slot of every face gets its other-piece lookup, the piece chosen by ``if_else``: ``N``
-  lookups of ``F1`` per face, 4-D embedded graph 25k -> 95k instructions),
-  ``Q_n = -grad / |grad|`` and the N-D LAC
+  lookups of ``F1`` per face, 4-D embedded graph 25k -> 95k instructions), the level slope
+  of every face and piece contraction floored as :mod:`~vpf_sym.control._slope_floor` (the
+  secant row a third level weight row of each lookup, the reference contracted with the hat
+  rows of the slot weights, the C1 max by ``if_else`` on ``|d| >= eps`` with both branches
+  finite; 4-D embedded graph 53k -> 74k instructions), ``Q_n = -grad / |grad|`` and the N-D
+  LAC
   (:func:`~vpf_sym.control._sx_fields.nd_lac`, foot point along ``Q_n`` as the numeric
   ``_lac_eval``).
 
@@ -59,6 +63,7 @@ import casadi as ca
 import numpy as np
 
 from vpf_sym.control._orthant_chart import BLEND, PIECE, PIECE_END
+from vpf_sym.control._slope_floor import FLOOR, FLOOR_EPS
 from vpf_sym.control._sx_fields import (
     SymbolicUnsupportedError,
     _box_closest,
@@ -248,6 +253,44 @@ def _contract(rows: list, W: list, dW: list | None):
     return got["v"], [got[t] for t in range(d1)], got["s"]
 
 
+def _secant_row(us, iq, nq: int) -> list:
+    """SX :func:`~vpf_sym.control._slope_floor.secant_row1` (the reference's level weights)."""
+    k = ca.fmin(ca.fmax(ca.floor(us), 0.0), nq - 2.0)
+    t = clip(us - k, 0.0, 1.0)
+    S = t * t * (3.0 - 2.0 * t)
+    off = k - iq
+    o2 = ca.if_else(k + 1 >= nq - 1.0, off, off + 1)
+    out = []
+    for a in range(4):
+        r = ca.if_else(off + 1 == a, 1.0 - S, 0.0) - ca.if_else(off == a, 1.0 - S, 0.0)
+        r = r + ca.if_else(o2 + 1 == a, S, 0.0) - ca.if_else(o2 == a, S, 0.0)
+        out.append(r * (nq - 1))
+    return out
+
+
+def _hat_row(ws: list) -> list:
+    """SX :func:`~vpf_sym.control._slope_floor.hat_row1` of one slot's cubic weights."""
+    up = clip(ws[2] + 2.0 * ws[3] - ws[0], -1.0, 2.0)
+    out = []
+    for node in (-1.0, 0.0, 1.0, 2.0):
+        a = ca.fmin(ca.fabs(up - node), 1.0)
+        out.append(1.0 - a * a * (3.0 - 2.0 * a))
+    return out
+
+
+def _floored(ds, rows: list, W: list, col: int):
+    """The level slope ``ds`` floored (:func:`~vpf_sym.control._slope_floor.floor_slope1`)
+    by the reference: entry ``col`` of the level rows ``rows`` (the secant row) contracted
+    with the hat rows of the slot weights ``W``."""
+    ref = _contract([[r[col]] for r in rows], [_hat_row(w) for w in W], None)[0]
+    a, c = -ds, -FLOOR * ref
+    eps = FLOOR_EPS * ca.fabs(c)
+    d = a - c
+    t = clip(d / ca.fmax(eps, 1e-300), -1.0, 1.0)
+    mid = 0.5 * (a + c) + 0.25 * eps * (1.0 + t * t)
+    return -ca.if_else(ca.fabs(d) >= eps, ca.fmax(a, c), mid)
+
+
 def _blend(wk, wmax):
     """SX :func:`~vpf_sym.control._orthant_chart.blend_weight1`."""
     t = clip((wk / ca.fmax(wmax, 1e-300) - (1.0 - BLEND)) / BLEND, 0.0, 1.0)
@@ -317,6 +360,7 @@ def _face_grad(k: int, box, w, y, S, L, br, cells, sg, e, ds_dq, table, iq, wrow
     starts, W, dW, G = _face_slots(i, box, w, y, S, L, br, cells)
     rows = table.level_rows(i, starts, iq, wrows)
     v1, der, dsv = _contract(rows, W, dW)
+    dsv = _floored(dsv, rows, W, 2)  # the Gamma_delta end (_slope_floor)
     k0 = dsv * ds_dq
     grad = []
     for kk in range(n):
@@ -341,6 +385,7 @@ def _face_grad(k: int, box, w, y, S, L, br, cells, sg, e, ds_dq, table, iq, wrow
         rows_o = table.level_rows(i, starts[:t] + [st] + starts[t + 1:], iq, wrows)
         other = _contract(rows_o, W[:t] + [dws] + W[t + 1:], None)[0]
         ds_o = _contract([r[1:] for r in rows_o], W[:t] + [ws] + W[t + 1:], None)[0]
+        ds_o = _floored(ds_o, rows_o, W[:t] + [ws] + W[t + 1:], 2)
         arc = z[j] >= hi[j]
         bo = ca.if_else(arc, 1.0 - a, a)  # weight of the other piece
         dss = dss + ca.if_else(lay, bo * (ds_o - dsv), 0.0)
@@ -416,7 +461,7 @@ def nd_spatial_sample(fld, x, tag: str) -> SimpleNamespace:
     us = s * (nq - 1)
     iq = _level_start(us, nq)
     wq, dwq = _weights1(us - iq - 1)
-    wrows = [wq, [v * (nq - 1) for v in dwq]]
+    wrows = [wq, [v * (nq - 1) for v in dwq], _secant_row(us, iq, nq)]
     pw = piece_weights(z, hi, w) if box and PIECE > 0 else None
     geo = (box, w, y, S, L, br, cells, sg, e, ds_dq, t1, iq, wrows, z, hi, pw, s)
     # face seams: partition of unity over the faces (_orthant_chart.blend_weights). Each face

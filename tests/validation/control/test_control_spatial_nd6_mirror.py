@@ -4,7 +4,8 @@ A full 6-D harmonic box build (two mirror solves and ~31,000 image-summed BEM ev
 ~3 min) is beyond the test budget; it runs in ``benchmarks/bench_control.py --nd 6`` (accuracy
 against a direct evaluation) and ``--nd6-loop`` (controller checks and the ur5 closed loop).
 6-D boxes are not harmonic by default (``_nd_mesh.MIRROR_DEFAULT[6]`` is off: their tables'
-Q_n jumps at chart seams); should it be switched on, every test that puts one in a controller
+Q_n jumps across interior level nodes, where the level stencils switch); should it be
+switched on, every test that puts one in a controller
 must still choose explicitly: ``fields = "distance"`` or a stand-in field in the cache
 (``test_control_spatial_nd6.py`` makes a build there fail loudly). The mirror
 solve itself is tested against the full solve and exact answers in ``tests/unit/bem`` and
