@@ -244,13 +244,22 @@ class ArcLineCurve:
         d, s, nx, ny, kap, side = best
         return s % self.period, (d if side >= 0 else -d), nx, ny, kap
 
+    def piece_curvatures(self) -> np.ndarray:
+        """Signed curvature of each piece (k,): ``sign(sweep) / radius`` on arcs, 0 on lines."""
+        return np.where(self.kinds == 1,
+                        np.sign(self.sweep) / np.maximum(self.radius, 1e-300), 0.0)
+
+    def kappa1(self, s: float) -> float:
+        """Curvature of the piece that owns ``s`` in ``[0, period)``, breaks to the right (the
+        piece the tables' :class:`~vpf_sym.control._grid.PiecewiseGrid` uses there)."""
+        k = int(np.searchsorted(self.breaks, s, side="right")) - 1
+        return float(self.piece_curvatures()[min(max(k, 0), len(self.kinds) - 1)])
+
     def metric(self, s, q) -> np.ndarray:
         """``|grad s|`` at ``X(s, q)`` (m,): ``grad s = metric * t`` with ``t = R90 n``."""
         s = np.mod(np.asarray(s, dtype=float), self.period)
         k = np.clip(np.searchsorted(self.breaks, s, side="right") - 1, 0, len(self.kinds) - 1)
-        kap = np.where(
-            self.kinds[k] == 1, np.sign(self.sweep[k]) / np.maximum(self.radius[k], 1e-300), 0.0
-        )
+        kap = self.piece_curvatures()[k]
         return (1.0 + kap * self.q_ref) / (1.0 + kap * np.asarray(q, dtype=float))
 
     def parameter_nodes(self, q: float, h: float, max_angle: float = np.pi / 36) -> np.ndarray:

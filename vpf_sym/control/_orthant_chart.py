@@ -71,8 +71,10 @@ e_n > 0`` on box charts (the tangential cubic weights' negative lobes had mixed 
 node slopes into a positive one: 6-D ur5 box, ``Q_n`` inward at 243 of 20,000 points on
 Gamma_delta), and ``F_s`` bit for bit where it is at least 3/4 of ``r``. Still open: at the
 interior level nodes the level stencil switches (:func:`level_start`) and ``F_s`` jumps
-there, so ``Q_n`` does across those level surfaces (6-D ur5 box, 300 crossings at a 1e-9
-step: median 0.56, 90 % 7.3, max 26 deg; 5-D box stand-in: none seen).
+there, so ``Q_n`` does across those level surfaces (300 crossings of the graded levels at a
+1e-9 step, median / 90 % / max: 6-D ur5 box 0.72 / 7.5 / 19 deg, 2.3 / 12 / 26 at the
+switching levels only; 5-D box 0.050 / 1.9 / 7.1; 4-D box 0.042 / 0.36 / 1.7; 4-D ellipsoid
+0.0037 / 0.026 / 0.11). Tangential nodes do not jump at N >= 4: each piece is one cubic.
 
 :func:`sample1_compiled` is the control loop's one-point ``sample`` of a field on this chart,
 the compiled kernel of :mod:`._jit_orthant` (same arithmetic as

@@ -102,7 +102,9 @@ class PlanarBandField(BandField):
     def _sample1(self, x0: float, x1: float) -> FieldSample:
         """Single-point fast path (line-arc curves): scalar projection and grid lookup."""
         crv = self.curve
-        s, q, nx, ny, kap = crv.project1(x0, x1)  # type: ignore[union-attr]
+        s, q, nx, ny, _ = crv.project1(x0, x1)  # type: ignore[union-attr]
+        kap = crv.kappa1(s)  # type: ignore[union-attr]  # the grid's piece, not the nearest:
+        # they differ where the two pieces tie at a break (the normal is the same there)
         d = self.delta
         qc = min(max(q, 0.0), d)
         val, vs, vq = self.grid1.eval1(s, qc)  # type: ignore[union-attr]

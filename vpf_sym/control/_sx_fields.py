@@ -223,6 +223,15 @@ def _project1(crv: ArcLineCurve, x0, x1):
     return pymod(s, crv.period), ca.if_else(side >= 0, d, -d), nx, ny, kap
 
 
+def _kappa1(crv: ArcLineCurve, s):
+    """``ArcLineCurve.kappa1``: the curvature of the piece owning ``s`` (breaks to the right)."""
+    kaps, br = crv.piece_curvatures().tolist(), crv.breaks.tolist()
+    kap = ca.SX(kaps[-1])
+    for k in range(len(kaps) - 2, -1, -1):
+        kap = ca.if_else(s < br[k + 1], kaps[k], kap)
+    return kap
+
+
 class PlanarTables:
     """Exact SX lookups of one :class:`PiecewiseGrid` and its ``eval1`` (value, d/ds, d/dq)."""
 
@@ -272,7 +281,8 @@ def planar_sample(fld, x, tag: str) -> SimpleNamespace:
         return ellipse_sample(fld, x, tag)
     t1 = PlanarTables(fld.grid1, f"{tag}_v1n")
     t2 = PlanarTables(fld.grid2, f"{tag}_v2n")
-    s, q, nx, ny, kap = _project1(crv, x[0], x[1])
+    s, q, nx, ny, _ = _project1(crv, x[0], x[1])
+    kap = _kappa1(crv, s)
     d = float(fld.delta)
     qc = ca.fmin(ca.fmax(q, 0.0), d)
     val, vs, vq = t1.eval1(s, qc)

@@ -266,3 +266,33 @@ def test_rect_spline_twin_matches_scipy(kx, ky):
             continue
         ref_d = spl(pts[inside, 0], pts[inside, 1], dx=dx, dy=dy, grid=False)
         assert np.max(np.abs(grads[:, axis] - ref_d)) <= REL_TOL * scale / h
+
+
+def test_planar_one_point_sample_at_piece_breaks_matches_the_batch_path_and_the_twin():
+    """On the normal through a line/arc break the nearest-piece search ties; the one-point path
+    and the twin must then use the curvature of the piece the table uses (breaks to the right)
+    as the batch path does, not the first nearest piece's (which scaled d/ds by the other
+    piece's metric: up to 10.6 deg in Q_n within ~1e-8 of a break, helper D, session 6)."""
+    from vpf_sym.control._curve2d import ArcLineCurve
+    from vpf_sym.control._sx_fields import planar_sample
+
+    _, ctrl = _ctrl("paper-fig7")
+    fld = ctrl.steering[0].field
+    crv = fld.curve
+    assert isinstance(crv, ArcLineCurve)
+    mixed = [k for k in range(len(crv.kinds))
+             if crv.kinds[k] != crv.kinds[(k + 1) % len(crv.kinds)]]
+    assert mixed  # the slab's rounded box: lines and arcs alternate
+    qs = np.linspace(0.05, 0.95, 7) * fld.delta
+    pts = np.array([crv.point(np.array([crv.breaks[k + 1] % crv.period]), np.array([q]))[0]
+                    for k in mixed for q in qs])
+    x = ca.SX.sym("x", 2)
+    sx = planar_sample(fld, x, "t")
+    qn_sx = ca.Function("qn", [x], [sx.Qn])
+    worst = 0.0
+    for p in pts:
+        one = fld.sample(p[None]).Qn[0]
+        batch = fld.sample(np.stack([p, p])).Qn[0]
+        twin = np.asarray(qn_sx(p)).ravel()
+        worst = max(worst, np.abs(one - batch).max(), np.abs(twin - one).max())
+    assert worst <= REL_TOL, f"Q_n at breaks: one-point / batch / twin differ by {worst:.2e}"
