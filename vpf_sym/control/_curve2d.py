@@ -13,6 +13,7 @@ A point of the band is ``X(s, q) = gamma(s) + q n(s)``: ``s`` a periodic paramet
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
@@ -58,6 +59,10 @@ class ArcLineCurve:
         object.__setattr__(self, "_nl", np.stack([tl[:, 1], -tl[:, 0]], axis=1))
         object.__setattr__(self, "_line", self.kinds == 0)
         object.__setattr__(self, "_sg", np.where(self.sweep >= 0, 1.0, -1.0))
+        object.__setattr__(self, "_kap", np.where(
+            self.kinds == 1, np.sign(self.sweep) / np.maximum(self.radius, 1e-300), 0.0))
+        object.__setattr__(self, "_kap_list", self._kap.tolist())  # type: ignore[attr-defined]
+        object.__setattr__(self, "_breaks_list", br.tolist())
         nl = self._nl  # type: ignore[attr-defined]
         object.__setattr__(self, "_pieces", [
             (int(self.kinds[k]), float(self.a[k, 0]), float(self.a[k, 1]), float(ab[k, 0]),
@@ -246,14 +251,14 @@ class ArcLineCurve:
 
     def piece_curvatures(self) -> np.ndarray:
         """Signed curvature of each piece (k,): ``sign(sweep) / radius`` on arcs, 0 on lines."""
-        return np.where(self.kinds == 1,
-                        np.sign(self.sweep) / np.maximum(self.radius, 1e-300), 0.0)
+        return self._kap  # type: ignore[attr-defined]
 
     def kappa1(self, s: float) -> float:
         """Curvature of the piece that owns ``s`` in ``[0, period)``, breaks to the right (the
         piece the tables' :class:`~vpf_sym.control._grid.PiecewiseGrid` uses there)."""
-        k = int(np.searchsorted(self.breaks, s, side="right")) - 1
-        return float(self.piece_curvatures()[min(max(k, 0), len(self.kinds) - 1)])
+        k = bisect.bisect_right(self._breaks_list, s) - 1  # type: ignore[attr-defined]
+        kaps = self._kap_list  # type: ignore[attr-defined]
+        return kaps[min(max(k, 0), len(kaps) - 1)]
 
     def metric(self, s, q) -> np.ndarray:
         """``|grad s|`` at ``X(s, q)`` (m,): ``grad s = metric * t`` with ``t = R90 n``."""

@@ -7,7 +7,10 @@ import subprocess
 import numpy as np
 import pytest
 
+from vpf_sym.control import _spatial_nd
 from vpf_sym.control._lean_export import DATA_FILE
+from vpf_sym.control.fields import C_V1N
+from vpf_sym.control.obstacles import Box
 from vpf_sym.control.symbolic import export_controller
 
 CC = shutil.which("gcc")
@@ -111,3 +114,44 @@ def assert_sample_matches():
                     f"{name} at {p}: SX {a} vs numeric {b}"
 
     return check
+
+
+class _StandIn:
+    """Stand-in for a BEM solution: ``represent`` returns a smooth even field, ``top`` at
+    ``q_n = q0`` and 0 at ``q1`` (``V1n``: C on Gamma, 0 on Gamma_delta; ``V2n``: 1 on
+    Gamma_delta_d), with a bump that varies along the band."""
+
+    def __init__(self, region, rho, q0, q1, top):
+        self.region, self.rho, self.q0, self.q1, self.top = region, rho, q0, q1, top
+        self.c = (0.5 * (np.asarray(region.lower) + np.asarray(region.upper))
+                  if isinstance(region, Box) else np.asarray(region.center))
+
+    def represent(self, x, gradient=False):
+        q = self.region.closest(x)[0] - self.rho
+        t = (q - self.q0) / (self.q1 - self.q0)
+        p = np.array([1.0, 2.0, -1.0, 0.5, 1.5])[: x.shape[1]]
+        bump = 0.1 * np.sin(np.pi * t) * np.sum(p * (x - self.c) ** 2, axis=1)
+        return self.top * (1.0 - t) + bump, None
+
+
+def _standin_build(region, delta, delta_d, rho, key=()):
+    """``build_nd_field`` with the stand-in solution in place of the two BEM solves (the
+    shipped chart, levels and table fill ``SPARSE[N]``)."""
+    S = _spatial_nd
+    ch, _, kappa = S._chart_and_maps(region, delta, rho)
+    kappa += S.GRADING * delta
+    sp = S.SPARSE[region.dim]
+    F1 = S._table(_StandIn(region, rho, 0.0, delta, C_V1N), ch,
+                  S._qlevels(S.NQ, 0.0, delta, kappa), C_V1N, sp)
+    F2 = S._table(_StandIn(region, rho, delta_d, delta, 1.0), ch,
+                  S._qlevels(S.NQ2, delta_d, delta, kappa + delta_d), 1.0, sp)
+    return S.NdSpatialBandField(region, delta, delta_d, rho, ch, F1, F2, kappa,
+                                kappa + delta_d, None, None, key=key)
+
+
+@pytest.fixture(scope="session")
+def standin_build():
+    """A ``build_nd_field`` replacement (same signature) that tabulates a smooth stand-in
+    instead of solving the BEM problems: for export tests of N-D table fields, which compare
+    code paths on the same tables, not the field against the BEM."""
+    return _standin_build

@@ -22,8 +22,6 @@ from vpf_sym.cli import main
 from vpf_sym.control import _spatial_nd, bands, build_controller
 from vpf_sym.control._lean_export import DATA_FILE
 from vpf_sym.control._sx_spatial_nd import nd_spatial_sample
-from vpf_sym.control.fields import C_V1N
-from vpf_sym.control.obstacles import Box
 from vpf_sym.control.symbolic import SymbolicUnsupportedError, build_symbolic_controller
 from vpf_sym.scenario.check import check_scenario
 from vpf_sym.scenario.load import scenario_from_dict
@@ -64,36 +62,6 @@ def urdf4(tmp_path_factory) -> str:
     return str(path)
 
 
-class _StandIn:
-    """Stand-in for a BEM solution: ``represent`` returns a smooth even field with
-    ``V1n = C`` on Gamma and 0 on Gamma_delta (``V2n``: 1 on Gamma_delta_d)."""
-
-    def __init__(self, region, rho, q0, q1, top):
-        self.region, self.rho, self.q0, self.q1, self.top = region, rho, q0, q1, top
-        self.c = (0.5 * (np.asarray(region.lower) + np.asarray(region.upper))
-                  if isinstance(region, Box) else np.asarray(region.center))
-
-    def represent(self, x, gradient=False):
-        q = self.region.closest(x)[0] - self.rho
-        t = (q - self.q0) / (self.q1 - self.q0)
-        p = np.array([1.0, 2.0, -1.0, 0.5, 1.5])[: x.shape[1]]
-        bump = 0.1 * np.sin(np.pi * t) * np.sum(p * (x - self.c) ** 2, axis=1)
-        return self.top * (1.0 - t) + bump, None
-
-
-def _standin_build(region, delta, delta_d, rho, key=()):
-    """``build_nd_field`` with the stand-in solution in place of the two BEM solves."""
-    S = _spatial_nd
-    ch, _, kappa = S._chart_and_maps(region, delta, rho)
-    kappa += S.GRADING * delta
-    F1 = S._table(_StandIn(region, rho, 0.0, delta, C_V1N), ch,
-                  S._qlevels(S.NQ, 0.0, delta, kappa), C_V1N)
-    F2 = S._table(_StandIn(region, rho, delta_d, delta, 1.0), ch,
-                  S._qlevels(S.NQ2, delta_d, delta, kappa + delta_d), 1.0)
-    return S.NdSpatialBandField(region, delta, delta_d, rho, ch, F1, F2, kappa,
-                                kappa + delta_d, None, None, key=key)
-
-
 def _scenario(urdf, obstacle, fields="harmonic"):
     return scenario_from_dict({
         "robot": urdf, "space": "joint", "start": [0.0, 0.1, 0.08, 0.05],
@@ -104,10 +72,10 @@ def _scenario(urdf, obstacle, fields="harmonic"):
 
 
 @pytest.fixture(scope="module", params=["box", "ellipsoid"])
-def scene(request, urdf4):
+def scene(request, urdf4, standin_build):
     """(scenario, harmonic controller, distance-field controller) of one 4-D obstacle."""
     mp = pytest.MonkeyPatch()
-    mp.setattr(bands, "build_nd_field", _standin_build)
+    mp.setattr(bands, "build_nd_field", standin_build)
     bands.clear_cache()
     obstacle = BOX if request.param == "box" else ELLIPSOID
     sc = _scenario(urdf4, obstacle)

@@ -31,7 +31,6 @@ import pytest
 from vpf_sym.cli import main
 from vpf_sym.control import _spatial_nd, bands, build_controller
 from vpf_sym.control._lean_export import DATA_FILE, MAGIC
-from vpf_sym.control.fields import C_V1N
 from vpf_sym.control.symbolic import _controller_expr, build_symbolic_controller
 from vpf_sym.scenario.check import check_scenario
 from vpf_sym.scenario.load import scenario_from_dict
@@ -70,34 +69,6 @@ def _urdf5(folder) -> str:
     return str(path)
 
 
-class _StandIn:
-    """Smooth even stand-in for a BEM solution (``top`` at ``q0``, 0 at ``q1``)."""
-
-    def __init__(self, region, rho, q0, q1, top):
-        self.region, self.rho, self.q0, self.q1, self.top = region, rho, q0, q1, top
-        self.c = 0.5 * (np.asarray(region.lower) + np.asarray(region.upper))
-
-    def represent(self, x, gradient=False):
-        q = self.region.closest(x)[0] - self.rho
-        t = (q - self.q0) / (self.q1 - self.q0)
-        p = np.array([1.0, 2.0, -1.0, 0.5, 1.5])
-        bump = 0.1 * np.sin(np.pi * t) * np.sum(p * (x - self.c) ** 2, axis=1)
-        return self.top * (1.0 - t) + bump, None
-
-
-def _standin_build(region, delta, delta_d, rho, key=()):
-    S = _spatial_nd
-    ch, _, kappa = S._chart_and_maps(region, delta, rho)
-    kappa += S.GRADING * delta
-    sp = S.SPARSE[region.dim]
-    F1 = S._table(_StandIn(region, rho, 0.0, delta, C_V1N), ch,
-                  S._qlevels(S.NQ, 0.0, delta, kappa), C_V1N, sp)
-    F2 = S._table(_StandIn(region, rho, delta_d, delta, 1.0), ch,
-                  S._qlevels(S.NQ2, delta_d, delta, kappa + delta_d), 1.0, sp)
-    return S.NdSpatialBandField(region, delta, delta_d, rho, ch, F1, F2, kappa,
-                                kappa + delta_d, None, None, key=key)
-
-
 def _scenario(urdf, fields="harmonic"):
     return scenario_from_dict({
         "robot": urdf, "space": "joint", "start": [-0.8, 0.05, 0.0, 0.02, 0.0],
@@ -117,12 +88,12 @@ def _toml(sc) -> str:
 
 
 @pytest.fixture(scope="module")
-def exported(tmp_path_factory):
+def exported(tmp_path_factory, standin_build):
     """``vpf export`` of the 5-D scene (CLI), compiled once: (ctrl, distance ctrl, out, so,
     CLI output, gcc seconds)."""
     folder = tmp_path_factory.mktemp("export5")
     mp = pytest.MonkeyPatch()
-    mp.setattr(bands, "build_nd_field", _standin_build)
+    mp.setattr(bands, "build_nd_field", standin_build)
     bands.clear_cache()
     try:
         sc = _scenario(_urdf5(folder))
