@@ -22,6 +22,35 @@ def point_mass_urdf(tmp_path_factory) -> str:
 
 
 @pytest.fixture(scope="session")
+def point_mass_box_scene(point_mass_urdf):
+    """Generator function ``(start, target, lower, upper) -> yields (scenario, robot, controller)``:
+    the point mass of :func:`point_mass_urdf` (PD kp 1, kd 2, gravity compensated, VPF, 30 s) and
+    one box with a band 0.2 in its joint space. The BEM mesh is coarser than shipped
+    (``_spatial.MESH_H = 1``: the closed loop is the point) until the generator is closed, so a
+    module fixture uses it as ``yield from point_mass_box_scene(...)``."""
+
+    def scene(start, target, lower, upper):
+        from vpf_sym.control import _spatial, build_controller
+        from vpf_sym.scenario.check import check_scenario
+        from vpf_sym.scenario.load import scenario_from_dict
+
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(_spatial, "MESH_H", 1.0)
+            sc = scenario_from_dict({
+                "robot": point_mass_urdf, "space": "joint", "start": start, "target": target,
+                "pd": {"kp": 1.0, "kd": 2.0, "gravity_compensation": True},
+                "steering": {"mode": "vpf"},
+                "obstacles": [{"shape": "box", "lower": lower, "upper": upper, "band": 0.2,
+                               "name": "box"}],
+                "sim": {"duration": 30.0},
+            })
+            robot = check_scenario(sc)
+            yield sc, robot, build_controller(sc, robot)
+
+    return scene
+
+
+@pytest.fixture(scope="session")
 def ray_points():
     """``ray_points(region, qs, rng, rho=0.0) -> (m, N)``: points at the levels ``qs (m,)`` of
     ``region.signed_distance - rho`` on random rays from the centre of a box or ellipsoid

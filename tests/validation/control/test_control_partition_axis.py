@@ -19,9 +19,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from vpf_sym.control import _spatial, build_controller, partition
-from vpf_sym.scenario.check import check_scenario
-from vpf_sym.scenario.load import scenario_from_dict
+from vpf_sym.control import build_controller, partition
 from vpf_sym.sim import simulate
 
 REACH_TOL = 0.05  # [m] the scenario's target tolerance (the PD converges exponentially)
@@ -33,22 +31,9 @@ FACE_SHARE = 0.5  # area-uniform samples: the faces' interiors are ~70 % of this
 
 
 @pytest.fixture(scope="module")
-def scene(point_mass_urdf):
-    mp = pytest.MonkeyPatch()  # a coarser BEM mesh than shipped: the closed loop is the point
-    mp.setattr(_spatial, "MESH_H", 1.0)
-    urdf = point_mass_urdf
-    sc = scenario_from_dict({
-        "robot": urdf, "space": "joint", "start": [0.0, 0.0, 0.0], "target": [1.6, 0.0, 0.0],
-        "pd": {"kp": 1.0, "kd": 2.0, "gravity_compensation": True},
-        "steering": {"mode": "vpf"},
-        "obstacles": [{"shape": "box", "lower": [FACE_X, -0.3, -0.3], "upper": [0.9, 0.3, 0.3],
-                       "band": 0.2, "name": "box"}],
-        "sim": {"duration": 30.0},
-    })
-    robot = check_scenario(sc)
-    ctrl = build_controller(sc, robot)
-    yield sc, robot, ctrl
-    mp.undo()
+def scene(point_mass_box_scene):
+    yield from point_mass_box_scene([0.0, 0.0, 0.0], [1.6, 0.0, 0.0], [FACE_X, -0.3, -0.3],
+                                    [0.9, 0.3, 0.3])
 
 
 def test_vpf_gets_round_the_box_from_the_axis_and_spf_stalls(scene):

@@ -13,8 +13,6 @@ import numpy as np
 import pytest
 
 from vpf_sym.control import _spatial, build_controller
-from vpf_sym.scenario.check import check_scenario
-from vpf_sym.scenario.load import scenario_from_dict
 from vpf_sym.sim import simulate
 
 REACH_TOL = 0.05  # [m] the scenario's target tolerance (the PD converges exponentially)
@@ -22,27 +20,14 @@ STALL_ERROR = 0.5  # [m] the SPF rests on the near face, ~1.1 m from the target
 
 
 @pytest.fixture(scope="module")
-def scene(point_mass_urdf):
-    mp = pytest.MonkeyPatch()  # a coarser BEM mesh than shipped: the closed loop is the point
-    mp.setattr(_spatial, "MESH_H", 1.0)
-    urdf = point_mass_urdf
-    sc = scenario_from_dict({
-        "robot": urdf, "space": "joint", "start": [0.0, 0.1, 0.08], "target": [1.6, 0.0, 0.05],
-        "pd": {"kp": 1.0, "kd": 2.0, "gravity_compensation": True},
-        "steering": {"mode": "vpf"},
-        "obstacles": [{"shape": "box", "lower": [0.6, -0.3, -0.25], "upper": [0.9, 0.25, 0.3],
-                       "band": 0.2, "name": "box"}],
-        "sim": {"duration": 30.0},
-    })
-    assert sc.steering.fields == "harmonic"  # the default
-    robot = check_scenario(sc)
-    ctrl = build_controller(sc, robot)
-    yield sc, robot, ctrl
-    mp.undo()
+def scene(point_mass_box_scene):
+    yield from point_mass_box_scene([0.0, 0.1, 0.08], [1.6, 0.0, 0.05], [0.6, -0.3, -0.25],
+                                    [0.9, 0.25, 0.3])
 
 
 def test_vpf_reaches_round_the_box_and_spf_stalls(scene):
     sc, robot, ctrl = scene
+    assert sc.steering.fields == "harmonic"  # the default
     assert isinstance(ctrl.steering[0].field, _spatial.SpatialBandField)
     res = simulate(sc, robot=robot, controller=ctrl).metrics
     assert res.reached and not res.penetrated and res.min_clearance[0] > 0
