@@ -26,7 +26,7 @@ from vpf_sym.control import _spatial_nd as S
 from vpf_sym.control import bands, build_controller
 from vpf_sym.control.fields import C_V1N
 from vpf_sym.scenario.check import check_scenario
-from vpf_sym.scenario.load import scenario_from_dict
+from vpf_sym.scenario.load import load_scenario
 from vpf_sym.sim import simulate
 
 ORTHO_TOL = 1e-12  # Q_t is P_n g / |P_n g|: orthogonal to Q_n to rounding
@@ -35,18 +35,6 @@ EDGE_EPS = 1e-4  # Gamma_delta - EDGE_EPS delta: u_l must have faded to O(EDGE_E
 EDGE_TOL = 1e-2  # |u_l| there / max_force: V2n, V2t vanish linearly at Gamma_delta (slope
 # O(1/delta)), so |u_l| ~ EDGE_EPS x O(1) x max_force; 1e-2 leaves a 100x margin
 IMAGE_AMP = 0.1  # tangential part of the stand-in / C (keeps it monotone across the band)
-
-SCENE = {
-    "name": "ur5-box", "robot": "ur5", "space": "joint",
-    "start": [2.0, -0.75, 0.75, -1.5, -1.5, 0.0],
-    "target": [0.0, -1.0, 1.0, -1.5, -1.5, 0.0],
-    "pd": {"kp": [0.5, 2.5, 2.5, 2.5, 2.5, 2.5], "kd": [5.0, 5.0, 5.0, 1.0, 1.0, 1.0],
-           "gravity_compensation": True},
-    "steering": {"mode": "vpf", "gains": "default"},
-    "obstacles": [{"name": "box6", "shape": "box", "lower": [0.8, -1.2, 0.8, -1.7, -1.7, -0.2],
-                   "upper": [1.2, -0.8, 1.2, -1.3, -1.3, 0.2], "band": 0.3}],
-    "sim": {"duration": 60.0, "target_tolerance": 0.05},
-}
 
 
 class _Exact:
@@ -89,7 +77,7 @@ def _no_build(*args, **kwargs):
 
 @pytest.fixture(scope="module")
 def scene():
-    sc = scenario_from_dict(SCENE)
+    sc = load_scenario("ur5-box", check=False)  # the ur5 pans 2 rad, the box on its PD path
     robot = check_scenario(sc)
     obs = sc.obstacles[0]
     region = bands.band_region(obs, 6)
