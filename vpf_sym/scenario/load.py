@@ -14,7 +14,6 @@ radius > 0, lower < upper, finite numbers). Checks against the robot (``nq``) an
 from __future__ import annotations
 
 import difflib
-import math
 import tomllib
 from dataclasses import fields
 from importlib import resources
@@ -22,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from vpf_sym.exceptions import ScenarioError
+from vpf_sym.scenario._readers import Table, gain, number, show, vector
 from vpf_sym.scenario.schema import PD, Certify, Obstacle, Scenario, Sim, Steering
 
 __all__ = ["builtin_names", "load_scenario", "scenario_from_dict", "scenario_to_dict"]
@@ -102,118 +102,6 @@ def _read_source(source: str | Path) -> tuple[str, str]:
     raise ScenarioError(f"unknown scenario '{name}': not a file and not a built-in; {hint}")
 
 
-# --------------------------------------------------------------------------- parsing helpers
-
-
-class _Table:
-    """A TOML table being consumed: typed getters that name ``where`` in their errors."""
-
-    def __init__(self, data: Any, where: str, allowed: tuple[str, ...]):
-        if not isinstance(data, dict):
-            raise ScenarioError(f"must be a table, got {_show(data)}", where)
-        self.data = data
-        self.where = where
-        for key in data:
-            if key not in allowed:
-                close = difflib.get_close_matches(key, allowed, n=2)
-                hint = f"did you mean {' or '.join(repr(c) for c in close)}?" if close else (
-                    f"allowed keys: {', '.join(allowed)}"
-                )
-                raise ScenarioError(f"unknown key '{key}': {hint}", where)
-
-    def has(self, key: str) -> bool:
-        return key in self.data
-
-    def _err(self, key: str, msg: str) -> ScenarioError:
-        return ScenarioError(f"'{key}' {msg}", self.where)
-
-    def required(self, key: str) -> Any:
-        if key not in self.data:
-            raise ScenarioError(f"missing required key '{key}'", self.where)
-        return self.data[key]
-
-    def string(self, key: str, default: str | None = None, choices: tuple[str, ...] = ()):
-        if key not in self.data:
-            return default
-        value = self.data[key]
-        if not isinstance(value, str):
-            raise self._err(key, f"must be a string, got {_show(value)}")
-        if choices and value not in choices:
-            close = difflib.get_close_matches(value, choices, n=1)
-            hint = f"did you mean '{close[0]}'? " if close else ""
-            raise self._err(key, f"has unknown value '{value}': {hint}choose one of "
-                            f"{', '.join(choices)}")
-        return value
-
-    def boolean(self, key: str, default: bool) -> bool:
-        if key not in self.data:
-            return default
-        value = self.data[key]
-        if not isinstance(value, bool):
-            raise self._err(key, f"must be true or false, got {_show(value)}")
-        return value
-
-    def number(self, key: str, default: float | None = None, *, positive: bool = False,
-               nonnegative: bool = False) -> float | None:
-        if key not in self.data:
-            return default
-        return _number(self.data[key], key, self.where, positive=positive,
-                       nonnegative=nonnegative)
-
-    def integer(self, key: str, default: int | None = None) -> int | None:
-        if key not in self.data:
-            return default
-        value = self.data[key]
-        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-            raise self._err(key, f"must be a positive integer, got {_show(value)}")
-        return value
-
-    def vector(self, key: str, n: int | None = None, *, positive: bool = False,
-               required: bool = False) -> tuple[float, ...] | None:
-        if key not in self.data:
-            if required:
-                raise ScenarioError(f"missing required key '{key}'", self.where)
-            return None
-        return _vector(self.data[key], key, self.where, n, positive=positive)
-
-
-def _show(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= 40 else text[:37] + "..."
-
-
-def _number(value: Any, key: str, where: str, *, positive: bool = False,
-            nonnegative: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(f"'{key}' must be a number, got {_show(value)}", where)
-    x = float(value)
-    if not math.isfinite(x):
-        raise ScenarioError(f"'{key}' must be finite, got {x}", where)
-    if positive and x <= 0:
-        raise ScenarioError(f"'{key}' must be > 0, got {x:g}", where)
-    if nonnegative and x < 0:
-        raise ScenarioError(f"'{key}' must be >= 0, got {x:g}", where)
-    return x
-
-
-def _vector(value: Any, key: str, where: str, n: int | None = None, *,
-            positive: bool = False) -> tuple[float, ...]:
-    if not isinstance(value, list) or not value:
-        raise ScenarioError(f"'{key}' must be a non-empty list of numbers, got {_show(value)}",
-                            where)
-    out = tuple(_number(v, f"{key}[{i}]", where, positive=positive) for i, v in enumerate(value))
-    if n is not None and len(out) != n:
-        raise ScenarioError(f"'{key}' must have {n} entries, got {len(out)}", where)
-    return out
-
-
-def _gain(value: Any, key: str, where: str, n: int) -> float | tuple[float, ...]:
-    """A PD gain: a positive number or a vector of ``n`` positive numbers."""
-    if isinstance(value, list):
-        return _vector(value, key, where, n, positive=True)
-    return _number(value, key, where, positive=True)
-
-
 # --------------------------------------------------------------------------- dict -> Scenario
 
 
@@ -223,10 +111,10 @@ def scenario_from_dict(data: dict, *, where: str = "scenario") -> Scenario:
     Raises:
         ScenarioError: the first problem found, naming the table and key.
     """
-    top = _Table(data, where, TOP_KEYS)
+    top = Table(data, where, TOP_KEYS)
     robot = top.required("robot")
     if not isinstance(robot, str) or not robot:
-        raise ScenarioError(f"'robot' must be a robot name or a URDF path, got {_show(robot)}",
+        raise ScenarioError(f"'robot' must be a robot name or a URDF path, got {show(robot)}",
                             where)
     start = top.vector("start", required=True)
     assert start is not None
@@ -242,8 +130,8 @@ def scenario_from_dict(data: dict, *, where: str = "scenario") -> Scenario:
     if top.has("robot_options"):
         opt = top.data["robot_options"]
         if not isinstance(opt, dict):
-            raise ScenarioError(f"'robot_options' must be a table, got {_show(opt)}", where)
-        options = tuple(sorted((str(k), _number(v, k, f"{where} [robot_options]"))
+            raise ScenarioError(f"'robot_options' must be a table, got {show(opt)}", where)
+        options = tuple(sorted((str(k), number(v, k, f"{where} [robot_options]"))
                                for k, v in opt.items()))
     obstacles = _obstacles(top.data.get("obstacles", []), where)
     field_dim = _field_dim(obstacles, space, nq, dim, where)
@@ -269,14 +157,14 @@ def scenario_from_dict(data: dict, *, where: str = "scenario") -> Scenario:
 
 
 def _pd(data: Any, where: str, nq: int) -> PD:
-    t = _Table(data, where, tuple(f.name for f in fields(PD)))
-    kp = _gain(t.data["kp"], "kp", where, nq) if t.has("kp") else PD.kp
-    kd = _gain(t.data["kd"], "kd", where, nq) if t.has("kd") else PD.kd
+    t = Table(data, where, tuple(f.name for f in fields(PD)))
+    kp = gain(t.data["kp"], "kp", where, nq) if t.has("kp") else PD.kp
+    kd = gain(t.data["kd"], "kd", where, nq) if t.has("kd") else PD.kd
     return PD(kp=kp, kd=kd, gravity_compensation=t.boolean("gravity_compensation", False))
 
 
 def _steering(data: Any, where: str) -> Steering:
-    t = _Table(data, where, tuple(f.name for f in fields(Steering)))
+    t = Table(data, where, tuple(f.name for f in fields(Steering)))
     modes = _known_modes()
     gains: str | tuple[tuple[str, float], ...] = "default"
     if t.has("gains"):
@@ -284,13 +172,13 @@ def _steering(data: Any, where: str) -> Steering:
         if isinstance(raw, str):
             gains = t.string("gains", "default", GAIN_POLICIES) or "default"
         elif isinstance(raw, dict):
-            g = _Table(raw, f"{where} gains", GAIN_NAMES)
-            gains = tuple(sorted((k, _number(v, k, g.where, positive=True))
+            g = Table(raw, f"{where} gains", GAIN_NAMES)
+            gains = tuple(sorted((k, number(v, k, g.where, positive=True))
                                  for k, v in g.data.items()))
         else:
             raise ScenarioError(
                 f"'gains' must be \"default\", \"certified\" or a table like "
-                f"{{alpha1 = 1.0, c_qdot = 5.0, alpha2 = 1.0}}, got {_show(raw)}", where)
+                f"{{alpha1 = 1.0, c_qdot = 5.0, alpha2 = 1.0}}, got {show(raw)}", where)
     return Steering(
         mode=t.string("mode", "vpf", modes) or "vpf",
         gains=gains,
@@ -311,7 +199,7 @@ def _known_modes() -> tuple[str, ...]:
 
 
 def _sim(data: Any, where: str) -> Sim:
-    t = _Table(data, where, tuple(f.name for f in fields(Sim)))
+    t = Table(data, where, tuple(f.name for f in fields(Sim)))
     d = Sim()
     sim = Sim(
         duration=t.number("duration", d.duration, positive=True),  # type: ignore[arg-type]
@@ -334,7 +222,7 @@ def _sim(data: Any, where: str) -> Sim:
 
 
 def _certify(data: Any, where: str) -> Certify:
-    t = _Table(data, where, tuple(f.name for f in fields(Certify)))
+    t = Table(data, where, tuple(f.name for f in fields(Certify)))
     return Certify(
         max_speed=t.number("max_speed", None, positive=True),
         max_normal_speed=t.number("max_normal_speed", None, positive=True),
@@ -350,7 +238,7 @@ def _obstacles(data: Any, where: str) -> tuple[Obstacle, ...]:
 
 
 def _obstacle(data: Any, where: str) -> Obstacle:
-    t = _Table(data, where, OBSTACLE_KEYS)
+    t = Table(data, where, OBSTACLE_KEYS)
     shape = t.string("shape", None, SHAPES)
     if shape is None:
         raise ScenarioError(f"missing required key 'shape' (one of {', '.join(SHAPES)})", where)
@@ -394,7 +282,7 @@ def _obstacle(data: Any, where: str) -> Obstacle:
 def _vertices(value: Any, where: str) -> tuple[tuple[float, ...], ...]:
     if not isinstance(value, list) or len(value) < 3:
         raise ScenarioError("'vertices' must be a list of at least 3 points [x, y]", where)
-    pts = tuple(_vector(v, f"vertices[{i}]", where, 2) for i, v in enumerate(value))
+    pts = tuple(vector(v, f"vertices[{i}]", where, 2) for i, v in enumerate(value))
     area = 0.5 * sum(a[0] * b[1] - b[0] * a[1] for a, b in zip(pts, pts[1:] + pts[:1],
                                                                 strict=True))
     if abs(area) <= 1e-12:
