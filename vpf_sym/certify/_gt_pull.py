@@ -67,6 +67,7 @@ import casadi as ca
 import numpy as np
 
 from vpf_sym.certify import _field_angle as _fa
+from vpf_sym.certify import _planar_enclosure as _pe
 from vpf_sym.certify import interval as iv
 from vpf_sym.certify.interval import Interval
 from vpf_sym.exceptions import CertificationError
@@ -256,7 +257,7 @@ def _enclosure(fld, delta: float, P: float, s_ranges: list[tuple[float, float]])
     from vpf_sym.control.fields import C_V1N
 
     if isinstance(fld.grid1, PiecewiseGrid) and isinstance(fld.curve, ArcLineCurve):
-        return _fa.planar_tan_enclosure(fld, delta, s_ranges=s_ranges)
+        return _pe.planar_tan_enclosure(fld, delta, s_ranges=s_ranges)
     one = np.ones(1)
     return {"tan_box": np.full(1, np.inf), "tan_lo": np.full(1, -np.inf),
             "tan_hi": np.full(1, np.inf), "s_lo": 0.0 * one, "s_hi": P * one,

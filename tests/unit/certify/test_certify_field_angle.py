@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 
 from vpf_sym.certify import _field_angle as fa
+from vpf_sym.certify import _planar_enclosure as pe
 from vpf_sym.control.bands import band_field
 from vpf_sym.control.fields import C_V1N, RadialBandField
 from vpf_sym.control.obstacles import Ball, Box
@@ -63,7 +64,7 @@ def test_cell_enclosure_contains_interpolant(slab):
     fld, _ = slab
     grid = fld.grid1
     u_top = fld.delta_d / grid.hq
-    bx = fa._planar_boxes(fld, 0.0, u_top, fa.SUBDIVISIONS)
+    bx = pe._planar_boxes(fld, 0.0, u_top, pe.SUBDIVISIONS)
     rng = np.random.default_rng(0)
     idx = rng.choice(len(bx["s_lo"]), N_BOXES, replace=False)
     k = np.repeat(idx, PER_BOX)
@@ -113,8 +114,8 @@ def test_theta_bound_holds_and_is_not_vacuous(slab):
 
 def test_level_depth_below_sampled_estimate(slab):
     fld, box = slab
-    enc = fa.planar_tan_enclosure(fld, fld.delta_d)
-    D = fa.level_depth(fld, fld.delta_d, enc=enc)
+    enc = pe.planar_tan_enclosure(fld, fld.delta_d)
+    D = pe.level_depth(fld, fld.delta_d, enc=enc)
     assert 0 < D < fld.delta_d
     # sampled: V1n and |grad V1n| at fresh points, sup |grad| per level bin, V_d+ sampled on
     # the level q_n = delta_d
@@ -146,7 +147,7 @@ def test_radial_field_is_exact():
 
 def test_whole_band_enclosure_finite_up_to_gamma_delta(slab):
     fld, _ = slab
-    enc = fa.planar_tan_enclosure(fld, fld.delta)
+    enc = pe.planar_tan_enclosure(fld, fld.delta)
     assert np.all(np.isfinite(enc["tan_box"])), "a box with sup V_q >= 0: tan unbounded"
     assert float(np.max(enc["q_hi"])) >= fld.delta, "the boxes stop short of Gamma_delta"
 

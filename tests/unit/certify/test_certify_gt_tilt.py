@@ -19,8 +19,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vpf_sym.certify import _field_angle as fa
 from vpf_sym.certify import _gt_pull as gp
+from vpf_sym.certify import _planar_enclosure as pe
 from vpf_sym.certify.blac import gamma_t_regions
 from vpf_sym.certify.bnb import minimize
 from vpf_sym.certify.conditions import build_conditions
@@ -82,7 +82,7 @@ def _pieces(regions):
 def _constants(fld, pieces):
     P = float(fld.curve.period)
     rngs = [gp.piece_range(c, lo, hi, fld.curve) for c, lo, hi, _ in pieces]
-    enc = fa.planar_tan_enclosure(fld, fld.delta, s_ranges=[r[:2] for r in rngs])
+    enc = pe.planar_tan_enclosure(fld, fld.delta, s_ranges=[r[:2] for r in rngs])
     return rngs, [gp.piece_constants(enc, fld.lac, P, r) for r in rngs]
 
 
