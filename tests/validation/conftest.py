@@ -22,6 +22,35 @@ def point_mass_urdf(tmp_path_factory) -> str:
 
 
 @pytest.fixture(scope="session")
+def coarse_spatial_field():
+    """Builder ``(kind, delta, delta_d) -> SpatialBandField`` of the 3-D test box
+    (``kind = "box"``: ``Box((0.3, -0.2, 0.1), (0.6, 0.2, 0.3))``, ``rho = 0.1 delta``) or
+    ellipsoid (``"ellipsoid"``: centre (0.4, 0, 0.3), semi-axes (0.15, 0.1, 0.08)) with coarse
+    meshes and tables (seconds, not the shipped resolution); one build per arguments and
+    process, shared by the test modules."""
+    from vpf_sym.control import _spatial
+    from vpf_sym.control.obstacles import Box, Ellipsoid
+
+    built: dict = {}
+
+    def build(kind: str, delta: float, delta_d: float):
+        key = (kind, delta, delta_d)
+        if key not in built:
+            with pytest.MonkeyPatch.context() as mp:
+                for name, value in (("MESH_H", 1.5), ("MESH_ARC", 1), ("TABLE_H", 0.5),
+                                    ("CELLS", 6), ("NA", 10), ("NQ", 11), ("NQ2", 5)):
+                    mp.setattr(_spatial, name, value)
+                if kind == "box":
+                    reg, rho = Box((0.3, -0.2, 0.1), (0.6, 0.2, 0.3)), 0.1 * delta
+                else:
+                    reg, rho = Ellipsoid((0.4, 0.0, 0.3), (0.15, 0.1, 0.08)), 0.0
+                built[key] = _spatial.build_spatial_field(reg, delta, delta_d, rho)
+        return built[key]
+
+    return build
+
+
+@pytest.fixture(scope="session")
 def point_mass_box_scene(point_mass_urdf):
     """Generator function ``(start, target, lower, upper) -> yields (scenario, robot, controller)``:
     the point mass of :func:`point_mass_urdf` (PD kp 1, kd 2, gravity compensated, VPF, 30 s) and

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vpf_sym.control._ellipsoid import ellipsoid_nearest1
-from vpf_sym.control._grid import _weights, _weights1
+from vpf_sym.control._grid import _weights, _weights1, switch, switch1
 from vpf_sym.control.obstacles import Region
 
 FACE_AXES = [(0, 1, 2), (1, 2, 0), (2, 0, 1)]  # (normal axis i, chart axes j, k)
@@ -38,10 +38,29 @@ FACE_AXES = [(0, 1, 2), (1, 2, 0), (2, 0, 1)]  # (normal axis i, chart axes j, k
 @dataclass(frozen=True)
 class Axis:
     """Three pieces ``[b0, b1], [b1, b2], [b2, b3]`` with ``cells`` (3,) uniform cells each
-    (>= 3: one cubic stencil fits a piece). Nodes: ``sum(cells) + 1``, breaks included."""
+    (>= 3: one cubic stencil fits a piece). Nodes: ``sum(cells) + 1``, breaks included.
+    ``smooth``: the chart map is smooth across the breaks and the node spacing the same in
+    all pieces (ray charts), so stencils treat the axis as one uniform piece (its breaks are
+    then ordinary nodes, blended where the stencil switches like any other)."""
 
     breaks: np.ndarray  # (4,)
     cells: np.ndarray  # (3,) int
+    smooth: bool = False
+
+    @property
+    def pieces(self) -> list[tuple[float, float, int, int]]:
+        """Per piece: start, node spacing, cells, first node index (cached; plain numbers).
+        A ``smooth`` axis: the whole axis, the same for the three pieces."""
+        p = self.__dict__.get("_pieces")
+        if p is None:
+            b, c = self.breaks.tolist(), self.cells.tolist()
+            if self.smooth:
+                n = sum(c)
+                p = [(b[0], (b[3] - b[0]) / n, n, 0)] * 3
+            else:
+                p = [(b[k], (b[k + 1] - b[k]) / c[k], c[k], sum(c[:k])) for k in range(3)]
+            object.__setattr__(self, "_pieces", p)
+        return p
 
     @property
     def nodes(self) -> np.ndarray:
@@ -54,38 +73,60 @@ class Axis:
         return int(self.cells.sum()) + 1
 
 
-def stencils(axes: list[Axis], ax: np.ndarray, u: np.ndarray):
+def stencils(axes: list[Axis], ax: np.ndarray, u: np.ndarray, piece: np.ndarray | None = None):
     """Node indices (m, 4), weights (m, 4) and d/du weights (m, 4) of ``u`` (m,) on axis
-    ``axes[ax]`` (piecewise cubic Lagrange, stencils inside one piece)."""
+    ``axes[ax]`` (piecewise cubic Lagrange, stencils inside one piece). ``piece`` (m,) in
+    0..2 forces the piece (``u`` unclipped: that piece's end cubic continued past its break,
+    for the piece-break blend of :mod:`~vpf_sym.control._band_seams`)."""
     br = np.stack([a.breaks for a in axes])[ax]  # (m, 4)
-    cells = np.stack([a.cells for a in axes])[ax]  # (m, 3)
-    u = np.clip(u, br[:, 0], br[:, 3])
-    k = (u >= br[:, 1]).astype(int) + (u >= br[:, 2]).astype(int)
-    r = np.arange(len(u))
-    c = cells[r, k]
-    h = (br[r, k + 1] - br[r, k]) / c
-    loc = (u - br[r, k]) / h
+    if piece is None:
+        u = np.clip(u, br[:, 0], br[:, 3])
+        k = (u >= br[:, 1]).astype(int) + (u >= br[:, 2]).astype(int)
+    else:
+        k = np.asarray(piece, dtype=int)
+    pc = np.array([a.pieces for a in axes])[ax, k]  # (m, 4): start, spacing, cells, offset
+    c, off = pc[:, 2].astype(int), pc[:, 3].astype(int)
+    h = pc[:, 1]
+    loc = (u - pc[:, 0]) / h
     j0 = np.clip(np.floor(loc).astype(int) - 1, 0, c - 3)
     w, dw = _weights(loc - j0 - 1)
-    off = np.concatenate([np.zeros((len(u), 1), int), np.cumsum(cells, axis=1)], axis=1)[r, k]
-    return (off + j0)[:, None] + np.arange(4)[None], w, dw / h[:, None]
+    j0, w, dw = switch(loc, j0, c, w, dw)  # C1 across switching nodes: 5 weights
+    idx = (off + j0)[:, None] + np.arange(w.shape[1])[None]
+    last = np.array([a.size - 1 for a in axes])[ax][:, None]
+    return np.minimum(idx, last), w, dw / h[:, None]  # (a zero weight's node past the end)
 
 
-def stencil1(axis: Axis, u: float) -> tuple[int, list[float], list[float]]:
-    """Single-point :func:`stencils`: first node index, weights, d/du weights (plain floats)."""
+def axis_lists(axis: Axis) -> tuple[list[float], list[int]]:
+    """``(breaks, cells)`` of ``axis`` as plain lists (cached on the instance)."""
     br = axis.__dict__.get("_br")
     if br is None:
         br = (axis.breaks.tolist(), axis.cells.tolist())
         object.__setattr__(axis, "_br", br)
-    b, cells = br
+    return br
+
+
+def piece1(axis: Axis, u: float) -> int:
+    """Piece 0..2 of ``u`` on ``axis`` (as :func:`stencil1` chooses it)."""
+    b = axis_lists(axis)[0]
     u = min(max(u, b[0]), b[3])
-    k = (u >= b[1]) + (u >= b[2])
-    c = cells[k]
-    h = (b[k + 1] - b[k]) / c
-    loc = (u - b[k]) / h
+    return int(u >= b[1]) + int(u >= b[2])
+
+
+def stencil1(axis: Axis, u: float, piece: int = -1) -> tuple[int, list[float], list[float]]:
+    """Single-point :func:`stencils`: first node index, weights, d/du weights (plain floats);
+    ``piece`` >= 0 forces the piece (``u`` unclipped, as ``stencils(piece=...)``)."""
+    b = axis_lists(axis)[0]
+    if piece < 0:
+        u = min(max(u, b[0]), b[3])
+        k = (u >= b[1]) + (u >= b[2])
+    else:
+        k = piece
+    bk, h, c, off = axis.pieces[k]
+    loc = (u - bk) / h
     j0 = min(max(math.floor(loc) - 1, 0), c - 3)
     w, dw = _weights1(loc - j0 - 1)
-    return sum(cells[:k]) + j0, w, [d / h for d in dw]
+    j0, w, dw = switch1(loc, j0, c, w, dw)  # C1 across switching nodes: 5 weights there
+    return off + j0, w, [d / h for d in dw]
 
 
 def _piece_cells(length: float, h: float) -> int:

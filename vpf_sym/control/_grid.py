@@ -3,6 +3,10 @@
 Values are reproduced exactly at the nodes (so Dirichlet data on the grid lines ``q = 0`` and
 ``q = delta`` is exact), the interpolant is continuous, and its error is ``O(h^4)`` for values
 and ``O(h^3)`` for first derivatives. All fields of one grid are evaluated in one pass.
+
+:func:`switch1` / :func:`switch` (used by the 3-D band tables only, not by these 2-D grids):
+the stencil of a uniform piece with slope weights blended across the nodes where the 4-point
+start switches, which makes the interpolant's gradient continuous there.
 """
 
 from __future__ import annotations
@@ -153,3 +157,63 @@ class PiecewiseGrid:
             dqs.append(sum(a * b for a, b in zip(rd, ws, strict=True)) / self.hq)
         val, ds, dq = np.array(vals), np.array(dss), np.array(dqs)
         return val, ds, dq
+
+
+SWITCH = 0.25  # half-width (node units) of the switching-node layer of :func:`switch1`; 0: off
+
+
+def switch1(loc: float, j0: int, c: int, w: list, dw: list):
+    """Stencil of a uniform piece of ``c`` cells at local coordinate ``loc`` (node units), C1
+    across the nodes where the 4-point start ``j0 = clip(floor(loc) - 1, 0, c - 3)`` switches.
+
+    At a switching node ``l`` (2 <= l <= c - 2) both stencils ``l - 2 ..`` and ``l - 1 ..``
+    give the node's value but different slopes. In the layer ``|loc - l| < SWITCH`` the slope
+    weights become the smoothstep blend (weight of the right stencil ``smoothstep((loc - l +
+    SWITCH) / (2 SWITCH))``, 1/2 at the node) of both stencils' slope weights, on the five
+    nodes ``l - 2 .. l + 2``; the value weights stay the chosen stencil's (zero padded).
+
+    Args:
+        loc, j0, c: local coordinate, chosen start and cell count of the piece.
+        w, dw: the chosen stencil's value and d/dloc weights (4 lists).
+
+    Returns:
+        ``(start, w, dw)`` with 4 weights (outside the layers: the inputs) or 5 (inside).
+    """
+    if c < 4 or SWITCH <= 0:  # 3 cells: one cubic, no switch
+        return j0, w, dw
+    lo = math.floor(loc + 0.5)
+    if lo < 2 or lo > c - 2 or not abs(loc - lo) < SWITCH:
+        return j0, w, dw
+    wl, dwl = _weights1(loc - (lo - 2) - 1)
+    wr, dwr = _weights1(loc - (lo - 1) - 1)
+    t = min(max((loc - lo + SWITCH) / (2.0 * SWITCH), 0.0), 1.0)
+    b = t * t * (3.0 - 2.0 * t)
+    w5 = wl + [0.0] if loc < lo else [0.0] + wr
+    dl, dr = dwl + [0.0], [0.0] + dwr
+    return lo - 2, w5, [(1.0 - b) * dl[k] + b * dr[k] for k in range(5)]
+
+
+def switch(loc: np.ndarray, j0: np.ndarray, c, w: np.ndarray, dw: np.ndarray):
+    """:func:`switch1` for arrays (m,): start (m,), weights and d/dloc weights (m, 5) (the
+    chosen 4-point stencil zero padded outside the layers; ``SWITCH = 0``: (m, 4), unchanged)."""
+    if SWITCH <= 0:
+        return j0, w, dw
+    m = len(loc)
+    lo = np.floor(loc + 0.5)
+    on = (lo >= 2) & (lo <= np.asarray(c) - 2) & (np.abs(loc - lo) < SWITCH)
+    start = np.where(on, lo - 2, j0).astype(int)
+    w5 = np.zeros((m, 5))
+    dw5 = np.zeros((m, 5))
+    w5[:, :4], dw5[:, :4] = w, dw
+    k = np.flatnonzero(on)
+    if len(k):
+        lk, xk = lo[k], loc[k]
+        wl, dwl = _weights(xk - (lk - 2) - 1)
+        wr, dwr = _weights(xk - (lk - 1) - 1)
+        t = np.clip((xk - lk + SWITCH) / (2.0 * SWITCH), 0.0, 1.0)
+        b = (t * t * (3.0 - 2.0 * t))[:, None]
+        left = (xk < lk)[:, None]
+        z = np.zeros((len(k), 1))
+        w5[k] = np.where(left, np.hstack([wl, z]), np.hstack([z, wr]))
+        dw5[k] = (1.0 - b) * np.hstack([dwl, z]) + b * np.hstack([z, dwr])
+    return start, w5, dw5

@@ -15,7 +15,8 @@ the obstacle is axis-aligned, the Dirichlet data are constants, so the exact fie
 under the reflections about the centre, and the chart's node set is closed under them (8x
 fewer representation-formula evaluations). The fields are ``F(f, u(x), s(q_n(x)))`` with
 tensor 4-point Lagrange interpolation per face (stencils inside one chart piece; shared edge
-nodes make it continuous across faces). The level coordinate is graded,
+nodes make it continuous across faces; C1 across piece breaks and switching nodes by the
+blends below). The level coordinate is graded,
 ``s = ln(1 + q/kappa) / ln(1 + delta/kappa)`` with ``kappa`` = the smallest curvature radius of
 Gamma (``rho`` for boxes) plus ``GRADING * delta``: across a rounded edge or corner the field
 falls like ``ln r`` or ``1/r``, so levels crowd toward Gamma, but not so close that the P0
@@ -29,10 +30,39 @@ Gamma_delta (Hopf) to rounding. Inside, ``grad V1n = F_q e_n + F_a grad u_a + F_
 and onto Gamma_delta at every node (a mesh too coarse for the band would flip ``Q_n`` there).
 One point, the control loop's case, takes a scalar path (same formulas, fewer NumPy calls).
 
-N >= 4 boxes and ellipsoids have no such field (:mod:`~vpf_sym.control.bands` falls back to the
-distance-based one): the public BEM API has no N-D patches for the rounded box and for the
-parallel surfaces of an ellipsoid, which Gamma and Gamma_delta are, and a chart table of this
-kind would need ~10^(N-1) nodes per face and level.
+Seams (issue #4, session 7). The tensor interpolant is C0 only, so ``grad V1n`` and ``Q_n``
+jumped at the box chart's flat/arc piece breaks (default box table: median / 90 % / max 0.68
+/ 4.2 / 5.9 deg), at the tangential nodes where the 4-point stencil start switches (0.16 /
+0.68 / 0.96) and at the switching levels (0.0037 / 0.048 / 0.99); ellipsoid: 0.12 / 1.7 / 6.9
+at the ray chart's breaks, 0.028 / 0.12 / 0.61 at switching nodes, 0.0005 / 0.004 / 0.06 at
+levels. Two blends make ``Q_n`` continuous (jumps <= 3.3e-6 deg at a 1e-9 step, the rounding
+floor), the same arithmetic in the batch path, the one-point path and the CasADi twin
+(:mod:`~vpf_sym.control._sx_spatial`):
+
+* piece breaks: in a layer ``|x_j - b| < PIECE (q_n + rho)`` the two pieces' slot terms,
+  level slopes and normals, each on its chart continued past the break, are blended by a
+  smoothstep (:mod:`~vpf_sym.control._band_seams`; boxes only: the ray chart of an ellipsoid
+  is one smooth map). ``Q_n`` against the direct BEM at 600 layer points (0.15-0.85 delta),
+  median / mean / max 0.240 / 0.515 / 3.99 -> 0.233 / 0.495 / 3.50 deg (``PIECE`` 0.1: the
+  median gets worse, 0.192 -> 0.197 in its wider layer);
+* switching nodes (tangential and levels): in a layer ``|loc - l| < SWITCH`` (node units,
+  0.25) round a switching node ``l`` the slope weights are the smoothstep blend of both
+  stencils' slopes on five nodes (:func:`~vpf_sym.control._grid.switch1`; the value weights
+  stay the chosen stencil's). ``Q_n`` against the direct BEM in these layers: median 0.170 ->
+  0.146 deg (levels), 0.161 -> 0.124 deg (tangential); the maxima stay within 1 %. The ray
+  chart is one smooth map with the same node spacing on its three pieces (``Axis.smooth``),
+  so its stencils now cross the breaks, which become ordinary switching nodes (ellipsoid
+  ``Q_n`` against the BEM within 1.5 cells of a break: median 0.030 -> 0.023 deg).
+
+Values ``V1n``, ``V2n`` stay the chosen pieces' and stencils' (continuous already), so the
+Dirichlet levels and ``Q_n = e_n`` there (the piece blend's normal correction fades out at
+both end levels) are exact as before; outside all layers the one-point path is bit for bit
+the unblended one. Cost (one point, default box, load ~2): median 33 -> 39 us over random band
+points, 34 -> 65 us in piece-break layers; SX twin of the export test's box 6.1k -> 10.2k
+instructions (C 0.58 -> 0.72 MB).
+
+N >= 4 boxes and ellipsoids have their own tables, on a folded orthant chart with face and
+piece-break blends (:mod:`~vpf_sym.control._spatial_nd`).
 """
 
 from __future__ import annotations
@@ -52,7 +82,8 @@ from vpf_sym.control._band_chart import (
     stencil1,
     stencils,
 )
-from vpf_sym.control._grid import _weights, _weights1
+from vpf_sym.control._band_seams import interp1, interp_st, piece_grad, piece_grad1
+from vpf_sym.control._grid import _weights
 from vpf_sym.control.fields import C_V1N, BandField, FieldSample, NdLac, _kernel_chi, projected_goal
 from vpf_sym.control.obstacles import Box, Ellipsoid, Region
 from vpf_sym.exceptions import BemError
@@ -123,24 +154,10 @@ def _table(sol, chart, axes: list[Axis], levels: np.ndarray, v_first: float) -> 
     return out
 
 
-def _interp(F: np.ndarray, axes: list[Axis], face, u, s):
-    """Value and derivatives ``d/du_a, d/du_b, d/ds`` (m,) of the per-face interpolant."""
+def _stencils(axes: list[Axis], face, u):
+    """The chosen pieces' stencils of both chart slots of points on faces ``face`` (m,)."""
     i = face // 2
-    ia, wa, dwa = stencils(axes, (i + 1) % 3, u[:, 0])
-    ib, wb, dwb = stencils(axes, (i + 2) % 3, u[:, 1])
-    nq = F.shape[3]
-    us = s * (nq - 1)
-    iq0 = np.clip(np.floor(us).astype(int) - 1, 0, nq - 4)
-    wq, dwq = _weights(us - iq0 - 1)
-    iq = iq0[:, None] + np.arange(4)[None]
-    blk = F[face[:, None, None, None], ia[:, :, None, None], ib[:, None, :, None],
-            iq[:, None, None, :]]  # (m, 4, 4, 4)
-    bq = np.einsum("mabc,mc->mab", blk, wq)
-    val = np.einsum("mab,ma,mb->m", bq, wa, wb)
-    da = np.einsum("mab,ma,mb->m", bq, dwa, wb)
-    db = np.einsum("mab,ma,mb->m", bq, wa, dwb)
-    ds = np.einsum("mabc,ma,mb,mc->m", blk, wa, wb, dwq) * (nq - 1)
-    return val, da, db, ds
+    return stencils(axes, (i + 1) % 3, u[:, 0]), stencils(axes, (i + 2) % 3, u[:, 1])
 
 
 def _qmap1(q: float, q0: float, q1: float, kappa: float) -> tuple[float, float]:
@@ -152,23 +169,7 @@ def _qmap1(q: float, q0: float, q1: float, kappa: float) -> tuple[float, float]:
     return math.log1p((q - q0) / kappa) / lam, 1.0 / ((kappa + q - q0) * lam)
 
 
-def _interp1(F: np.ndarray, face: int, sa, sb, s: float, deriv: bool = True):
-    """Single-point :func:`_interp` from the stencils ``sa, sb`` of :func:`stencil1`."""
-    nq = F.shape[3]
-    us = s * (nq - 1)
-    iq = min(max(math.floor(us) - 1, 0), nq - 4)
-    wq, dwq = _weights1(us - iq - 1)
-    (ia, wa, dwa), (ib, wb, dwb) = sa, sb
-    blk = F[face, ia : ia + 4, ib : ib + 4, iq : iq + 4]  # (4, 4, 4)
-    bq = blk @ np.array(wq)
-    wa_, wb_ = np.array(wa), np.array(wb)
-    val = float(wa_ @ bq @ wb_)
-    if not deriv:
-        return val, 0.0, 0.0, 0.0
-    da = float(np.array(dwa) @ bq @ wb_)
-    db = float(wa_ @ bq @ np.array(dwb))
-    ds = float(wa_ @ (blk @ np.array(dwq)) @ wb_) * (nq - 1)
-    return val, da, db, ds
+_interp1 = interp1  # single-point _interp from the stencils of stencil1
 
 
 @dataclass(frozen=True)
@@ -212,9 +213,15 @@ class SpatialBandField(BandField):
         q = d - self.rho
         face, u, gu = self.chart.coords(x, q)
         s, ds_dq = _qmap(q, 0.0, self.delta, self.kappa1)
-        v1, da, db, ds = _interp(self.F1, self.axes, face, u, s)
+        sts = _stencils(self.axes, face, u)
+        der = interp_st(self.F1, face, sts[0], sts[1], s)
+        v1, da, db, ds = der
         grad = (ds * ds_dq)[:, None] * e + da[:, None] * gu[:, 0] + db[:, None] * gu[:, 1]
-        return q, e, face, u, v1, grad
+        ch = self.chart
+        if isinstance(ch, BoxChart):  # piece-break layers (_band_seams)
+            grad = piece_grad(self.F1, self.axes, ch.L, ch.lo, ch.hi, x, e, face, u, gu, sts,
+                              s, ds_dq, der, grad)
+        return q, e, face, u, v1, grad, sts
 
     def V1n(self, x) -> np.ndarray:
         return self._eval(self._pts(x))[4]
@@ -232,22 +239,32 @@ class SpatialBandField(BandField):
 
     def _eval1(self, x: np.ndarray):
         """Single point (1, 3): the quantities of :meth:`_eval` with scalar arithmetic."""
-        if isinstance(self.chart, BoxChart):
-            dist, e, face, ua, ub, ga, gb = self.chart.coords1(x[0].tolist())
+        ch = self.chart
+        xl = x[0].tolist()
+        box = isinstance(ch, BoxChart)
+        if box:
+            dist, e, face, ua, ub, ga, gb = ch.coords1(xl)
             q = dist - self.rho
             if dist == 0:  # inside the box: q_n and e_n from the region
                 d, _, en = self.region.closest(x)
                 q, e = float(d[0]) - self.rho, en[0].tolist()
         else:  # ellipsoid (rho = 0): scalar nearest point and ray chart
-            q, e, face, ua, ub, ga, gb = self.chart.coords1(x[0].tolist())
+            q, e, face, ua, ub, ga, gb = ch.coords1(xl)
             q -= self.rho
         i = face // 2
         sa = stencil1(self.axes[(i + 1) % 3], ua)
         sb = stencil1(self.axes[(i + 2) % 3], ub)
         s, ds_dq = _qmap1(q, 0.0, self.delta, self.kappa1)
-        v1, da, db, ds = _interp1(self.F1, face, sa, sb, s)
+        der = _interp1(self.F1, face, sa, sb, s)
+        v1, da, db, ds = der
         k = ds * ds_dq
         grad = [k * e[t] + da * ga[t] + db * gb[t] for t in range(3)]
+        if isinstance(ch, BoxChart):  # piece-break layers (_band_seams)
+            lo, hi = ch.lo_list
+            blended = piece_grad1(self.F1, self.axes, ch.L, lo, hi, xl, dist, e, face,
+                                  (ua, ub), (sa, sb), (ga, gb), s, ds_dq, der)
+            if blended is not None:
+                grad = blended
         return q, e, face, sa, sb, v1, grad
 
     def _sample1(self, x: np.ndarray) -> FieldSample:
@@ -284,11 +301,11 @@ class SpatialBandField(BandField):
         x = self._pts(x)
         if len(x) == 1:
             return self._sample1(x)
-        q, e, face, u, v1, grad = self._eval(x)
+        q, e, face, u, v1, grad, sts = self._eval(x)
         g = np.linalg.norm(grad, axis=1)
         Qn = np.where((g > 1e-12)[:, None], -grad / np.maximum(g, 1e-300)[:, None], e)
         s2 = _qmap(q, self.delta_d, self.delta, self.kappa2)[0]
-        v2 = _interp(self.F2, self.axes, face, u, s2)[0]
+        v2 = interp_st(self.F2, face, sts[0], sts[1], s2)[0]
         v2 = np.where(q <= self.delta_d, 1.0, np.where(q >= self.delta, 0.0,
                                                        np.clip(v2, 0.0, 1.0)))
         v2t = np.clip(2.0 * v1 / C_V1N, 0.0, 1.0)
@@ -326,7 +343,7 @@ def _chart_of(region: Region, delta: float, rho: float):
         thirds = np.array([-1.0, -1.0 / 3.0, 1.0 / 3.0, 1.0])
         mesh = [Axis(thirds, np.full(3, max(1, CELLS // 3)))] * 3
         n3 = max(3, (NA - 1) // 3)
-        table = [Axis(thirds, np.full(3, n3))] * 3
+        table = [Axis(thirds, np.full(3, n3), smooth=True)] * 3  # rays: one smooth map
         kappa = float(np.min(a) ** 2 / np.max(a)) + rho  # smallest curvature radius of Gamma
         return rc, mesh, table, kappa
     raise TypeError(f"no 3-D BEM chart for {type(region).__name__}")  # pragma: no cover

@@ -12,10 +12,17 @@ exact ``if_else`` selections of constants), the tensor interpolation ``_interp1`
 ``F1`` (``V1n``) and ``F2`` (``V2n``), ``Q_n = -grad V1n / |grad V1n|`` and the N-D LAC terms of
 ``_with_lac_terms`` (foot point along the chart normal ``e``, as the numeric code does).
 
+Also twinned: the seam blends of issue #4 (``_band_seams.piece_grad1`` for boxes: both slots'
+other-piece lookups are always built, the piece and the layer chosen by ``if_else``; the
+switching-node stencils of ``_grid.switch1``, here always 5 weights, the chosen 4 zero padded
+outside the layers).
+
 Table entries are fetched by a CasADi ``linear`` interpolant over the flat node index
 ``(face, i_a, i_b)`` at integer arguments (weights exactly 0 and 1: the entry itself), with the
-``NQ`` levels of that node as its vector output; the four levels of the stencil are then picked
-by exact ``if_else`` chains.
+``NQ`` levels of that node as its vector output; the level stencil's weights are spread over
+the ``NQ`` levels once (exact zeros off the stencil, :func:`_spread`), so each node is one
+``NQ``-term dot product (equal to the picked-level one: the zero terms add exactly; per-node
+``if_else`` picks made the box twin 2x larger).
 """
 
 from __future__ import annotations
@@ -26,6 +33,7 @@ from types import SimpleNamespace
 import casadi as ca
 import numpy as np
 
+from vpf_sym.control import _band_seams, _grid
 from vpf_sym.control._band_chart import BoxChart, RayChart
 from vpf_sym.control._sx_fields import (
     SymbolicUnsupportedError,
@@ -78,7 +86,7 @@ def _chart1(ch: BoxChart, x):
     ga = [_pick(i, [c[0][1][t] for c in per_case]) for t in range(3)]
     gb = [_pick(i, [c[1][1][t] for c in per_case]) for t in range(3)]
     face = 2.0 * i + ca.if_else(sg < 0, 1.0, 0.0)
-    return dist, w, face, ua, ub, ga, gb, i
+    return dist, w, face, ua, ub, ga, gb, i, sg, awi
 
 
 def _stencil1(axes, i, t: int, u):
@@ -87,10 +95,7 @@ def _stencil1(axes, i, t: int, u):
     cases = []  # per normal axis ii, per piece k: (b_k, h, cells_k, offset_k), + (b0, b1, b2, b3)
     for ii in range(3):
         ax = axes[(ii + t) % 3]
-        b, cells = ax.breaks.tolist(), ax.cells.tolist()
-        pieces = [(b[k], (b[k + 1] - b[k]) / cells[k], cells[k], sum(cells[:k]))
-                  for k in range(3)]
-        cases.append((b, pieces))
+        cases.append((ax.breaks.tolist(), ax.pieces))
     bsel = [select(i, [c[0][r] for c in cases]) for r in range(4)]
     u = ca.fmin(ca.fmax(u, bsel[0]), bsel[3])
     k = ca.if_else(u >= bsel[1], 1.0, 0.0) + ca.if_else(u >= bsel[2], 1.0, 0.0)
@@ -100,7 +105,95 @@ def _stencil1(axes, i, t: int, u):
     loc = (u - bk) / h
     j0 = ca.fmin(ca.fmax(ca.floor(loc) - 1, 0.0), c - 3)
     ws, dws = _weights1(loc - j0 - 1)
+    j0, ws, dws = _switch(loc, j0, c, ws, dws)
+    return (off + j0, ws, [d / h for d in dws]), k
+
+
+def _switch(loc, j0, c, w: list, dw: list):
+    """``_grid.switch1`` (SX): 5 weights always (the chosen 4 zero padded outside the
+    switching-node layers; ``SWITCH = 0``: the 4 unchanged)."""
+    lam = _grid.SWITCH
+    if lam <= 0:
+        return j0, w, dw
+    lo = ca.floor(loc + 0.5)
+    on = ca.logic_and(ca.logic_and(lo >= 2, lo <= c - 2), ca.fabs(loc - lo) < lam)
+    wl, dwl = _weights1(loc - (lo - 2) - 1)
+    wr, dwr = _weights1(loc - (lo - 1) - 1)
+    t = clip((loc - lo + lam) / (2.0 * lam), 0.0, 1.0)
+    b = t * t * (3.0 - 2.0 * t)
+    left = loc < lo
+    z = ca.SX(0.0)
+    w5 = [ca.if_else(on, ca.if_else(left, x, y), v)
+          for x, y, v in zip(wl + [z], [z] + wr, w + [z], strict=True)]
+    dw5 = [ca.if_else(on, (1.0 - b) * x + b * y, v)
+           for x, y, v in zip(dwl + [z], [z] + dwr, dw + [z], strict=True)]
+    return ca.if_else(on, lo - 2, j0), w5, dw5
+
+
+def _forced_stencil1(axes, i, t: int, u, k):
+    """``stencil1(axes[(i + t) % 3], u, piece=k)`` for symbolic ``i`` and piece ``k``."""
+    flat = []
+    for ii in range(3):
+        flat += axes[(ii + t) % 3].pieces
+    ik = 3.0 * i + k
+    bk, h, c, off = (select(ik, [p[r] for p in flat]) for r in range(4))
+    loc = (u - bk) / h
+    j0 = ca.fmin(ca.fmax(ca.floor(loc) - 1, 0.0), c - 3)
+    ws, dws = _weights1(loc - j0 - 1)
+    j0, ws, dws = _switch(loc, j0, c, ws, dws)
     return off + j0, ws, [d / h for d in dws]
+
+
+def _piece_grad(fld, tbl, x, w, dist, e, face, i, sg, awi, us, sts, ks, gs, s, ds_dq, der, grad):
+    """``_band_seams.piece_grad1``: ``grad V1n`` blended over the two pieces of each chart
+    slot in a piece-break layer (one more ``F1`` lookup per slot, the piece by ``if_else``),
+    the one-piece ``grad`` elsewhere (exactly)."""
+    axes, L = fld.axes, float(fld.chart.L)
+    piece, piece_end = _band_seams.PIECE, _band_seams.PIECE_END
+    _, da, db, ds = der
+    dts = (da, db)
+    rs = ca.if_else(dist > 0, piece * dist, 1.0)
+    terms = [[dts[t] * gs[t][c] for c in range(3)] for t in (0, 1)]
+    dss, eb = ds, [e[c] for c in range(3)]
+    tf = clip(ca.fmin(s, 1.0 - s) / piece_end, 0.0, 1.0)
+    fade = tf * tf * (3.0 - 2.0 * tf)  # _band_seams.end_fade1
+    anylay = ca.SX(0.0)
+    for t in (0, 1):
+        b1 = select(i, [axes[(ii + 1 + t) % 3].breaks[1] for ii in range(3)])
+        b2 = select(i, [axes[(ii + 1 + t) % 3].breaks[2] for ii in range(3)])
+        mid = select(i, [0.5 * (axes[(ii + 1 + t) % 3].breaks[1]
+                                + axes[(ii + 1 + t) % 3].breaks[2]) for ii in range(3)])
+        xj = _pick(i, [x[(ii + 1 + t) % 3] for ii in range(3)])
+        hiside = xj >= mid
+        bk = ca.if_else(hiside, b2, b1)
+        d = xj - bk
+        tt = 0.5 + 0.5 * ca.if_else(hiside, d, -d) / rs
+        lay = ca.logic_and(dist > 0, ca.logic_and(tt > 0, tt < 1))
+        anylay = ca.logic_or(anylay, lay)
+        a = tt * tt * (3.0 - 2.0 * tt)
+        arc = ks[t] != 1
+        ko = ca.if_else(arc, 1.0, ca.if_else(hiside, 2.0, 0.0))
+        uo = ca.if_else(arc, xj, bk + L * ca.atan2(d, awi))
+        st = [sts[0], sts[1]]
+        st[t] = _forced_stencil1(axes, i, 1 + t, uo, ko)
+        _, dao, dbo, dso = tbl.interp1(face, st[0], st[1], s)
+        other = dao if t == 0 else dbo
+        bo = ca.if_else(arc, 1.0 - a, a)  # weight of the other piece
+        dss = ca.if_else(lay, dss + bo * (dso - ds), dss)
+        isj = [i == float((c - 1 - t) % 3) for c in range(3)]  # component c is axis j
+        wo = [ca.if_else(isj[c], ca.if_else(arc, 0.0, d), w[c]) for c in range(3)]
+        nw = ca.sqrt(wo[0] ** 2 + wo[1] ** 2 + wo[2] ** 2)
+        eb = [ca.if_else(lay, eb[c] + bo * fade * (wo[c] / nw - e[c]), eb[c]) for c in range(3)]
+        dA = ca.if_else(arc, dts[t], other)
+        dF = ca.if_else(arc, other, dts[t])
+        den = d * d + awi * awi
+        gj = (1.0 - a) * dF + a * dA * (L * awi / den)
+        gi = a * dA * (-L * d * sg / den)
+        terms[t] = [ca.if_else(lay, ca.if_else(isj[c], gj, ca.if_else(i == float(c), gi, 0.0)),
+                               terms[t][c]) for c in range(3)]
+    kb = dss * ds_dq
+    return [ca.if_else(anylay, kb * eb[c] + terms[0][c] + terms[1][c], grad[c])
+            for c in range(3)]
 
 
 class _Table:
@@ -117,28 +210,50 @@ class _Table:
         us = s * (nq - 1)
         iq = ca.fmin(ca.fmax(ca.floor(us) - 1, 0.0), nq - 4.0)
         wq, dwq = _weights1(us - iq - 1)
+        if deriv:  # C1 across the switching levels (_band_seams.interp1)
+            iq, wq, dwq = _switch(us, iq, float(nq - 1), wq, dwq)
         (ia, wa, dwa), (ib, wb, dwb) = sa, sb
-        blk = []  # blk[a][b] = the 4 levels F[face, ia + a, ib + b, iq : iq + 4]
-        for a in range(4):
-            row = []
-            for b in range(4):
+        na, nb = len(wa), len(wb)
+        # the level weights spread over the nq levels once (exact zeros off the stencil):
+        # each node is then one nq-term dot product, equal to the 4- or 5-term one of the picked
+        # levels up to exact zero terms (no per-node if_else chains)
+        full = [_spread(iq, wq, nq)] + ([_spread(iq, dwq, nq)] if deriv else [])
+        bq, bd = [], []  # bq[a][b] = sum_c F[face, ia + a, ib + b, iq + c] wq[c]; bd: dwq
+        for a in range(na):
+            rq, rd = [], []
+            for b in range(nb):
                 col = self.col(((face * self.n + ia + a) * self.nb) + ib + b)
-                row.append([_pick(iq, [col[lv + c] for lv in range(nq - 3)]) for c in range(4)])
-            blk.append(row)
-        bq = [[_dot(blk[a][b], wq) for b in range(4)] for a in range(4)]
-        val = _dot([_dot([wa[a] for a in range(4)], [bq[a][b] for a in range(4)])
-                    for b in range(4)], wb)
+                lv = [col[c] for c in range(nq)]
+                rq.append(_dot(lv, full[0]))
+                if deriv:
+                    rd.append(_dot(lv, full[1]))
+            bq.append(rq)
+            bd.append(rd)
+        val = _dot([_dot([wa[a] for a in range(na)], [bq[a][b] for a in range(na)])
+                    for b in range(nb)], wb)
         if not deriv:
             return val, None, None, None
-        da = _dot([_dot(dwa, [bq[a][b] for a in range(4)]) for b in range(4)], wb)
-        db = _dot([_dot(wa, [bq[a][b] for a in range(4)]) for b in range(4)], dwb)
-        bd = [[_dot(blk[a][b], dwq) for b in range(4)] for a in range(4)]
-        ds = _dot([_dot(wa, [bd[a][b] for a in range(4)]) for b in range(4)], wb) * (nq - 1)
+        da = _dot([_dot(dwa, [bq[a][b] for a in range(na)]) for b in range(nb)], wb)
+        db = _dot([_dot(wa, [bq[a][b] for a in range(na)]) for b in range(nb)], dwb)
+        ds = _dot([_dot(wa, [bd[a][b] for a in range(na)]) for b in range(nb)], wb) * (nq - 1)
         return val, da, db, ds
 
 
+def _spread(iq, w: list, nq: int) -> list:
+    """``full[b] = w[b - iq]`` for the levels ``b`` of the stencil ``iq .. iq + len(w) - 1``,
+    exact zeros elsewhere (``iq`` symbolic, 0 .. nq - len(w))."""
+    out = []
+    for b in range(nq):
+        v = ca.SX(0.0)
+        for c in range(len(w)):
+            if 0 <= b - c <= nq - 4:
+                v = ca.if_else(iq == float(b - c), w[c], v)
+        out.append(v)
+    return out
+
+
 def _dot(xs, ws):
-    """``xs @ ws`` for length-4 lists (left to right, as the numeric 4-term dot products)."""
+    """``xs @ ws`` for equal-length lists (left to right, as the numeric 4-term dot products)."""
     out = xs[0] * ws[0]
     for a, b in zip(xs[1:], ws[1:], strict=True):
         out = out + a * b
@@ -193,7 +308,7 @@ def spatial_sample(fld, x, tag: str) -> SimpleNamespace:
     ch = fld.chart
     rho, delta, dd = float(fld.rho), float(fld.delta), float(fld.delta_d)
     if isinstance(ch, BoxChart):
-        dist, w, face, ua, ub, ga, gb, i = _chart1(ch, x)
+        dist, w, face, ua, ub, ga, gb, i, sg, awi = _chart1(ch, x)
         d_in, e_in = _box_closest(fld.region, x)  # inside the box: q_n, e_n from the region
         out = dist > 0
         q = ca.if_else(out, dist, d_in) - rho
@@ -209,14 +324,18 @@ def spatial_sample(fld, x, tag: str) -> SimpleNamespace:
             f"obstacle '{fld.region.name}': the 3-D harmonic (BEM) field on a "
             f"{type(ch).__name__} has no CasADi twin; set [steering] fields = \"distance\" "
             "to export this scenario")
-    sa = _stencil1(fld.axes, i, 1, ua)
-    sb = _stencil1(fld.axes, i, 2, ub)
+    sa, ka = _stencil1(fld.axes, i, 1, ua)
+    sb, kb = _stencil1(fld.axes, i, 2, ub)
     t1 = _Table(fld.F1, f"{tag}_v1n")
     t2 = _Table(fld.F2, f"{tag}_v2n")
     s, ds_dq = _qmap1(q, 0.0, delta, float(fld.kappa1))
-    v1, da, db, ds = t1.interp1(face, sa, sb, s)
+    der = t1.interp1(face, sa, sb, s)
+    v1, da, db, ds = der
     k = ds * ds_dq
     grad = [k * e[t] + da * ga[t] + db * gb[t] for t in range(3)]
+    if isinstance(ch, BoxChart) and _band_seams.PIECE > 0:  # piece-break layers (_band_seams)
+        grad = _piece_grad(fld, t1, x, w, dist, e, face, i, sg, awi, (ua, ub), (sa, sb),
+                           (ka, kb), (ga, gb), s, ds_dq, der, grad)
     g = ca.sqrt(grad[0] ** 2 + grad[1] ** 2 + grad[2] ** 2)
     big = g > 1e-12
     gsafe = ca.if_else(big, g, 1.0)

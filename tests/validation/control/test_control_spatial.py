@@ -16,7 +16,7 @@ import pytest
 from vpf_sym.control import _band_chart, _spatial
 from vpf_sym.control._capacity import box_capacity_bounds, box_level_flux
 from vpf_sym.control.fields import C_V1N, NdLac, OffsetBandField
-from vpf_sym.control.obstacles import Box, Ellipsoid
+from vpf_sym.control.obstacles import Box
 
 DELTA, DELTA_D = 0.1, 0.04
 EXACT = 1e-12  # boundary values and Hopf: the table holds them at its end levels (rounding)
@@ -41,18 +41,8 @@ DISTANCE_CURVATURE = 1.2  # lower bound of delta/(rho + q) at the test points (q
 
 
 @pytest.fixture(scope="module", params=["box", "ellipsoid"])
-def spatial(request):
-    mp = pytest.MonkeyPatch()
-    for name, value in (("MESH_H", 1.5), ("MESH_ARC", 1), ("TABLE_H", 0.5), ("CELLS", 6),
-                        ("NA", 10), ("NQ", 11), ("NQ2", 5)):
-        mp.setattr(_spatial, name, value)
-    if request.param == "box":
-        reg, rho = Box((0.3, -0.2, 0.1), (0.6, 0.2, 0.3)), 0.1 * DELTA
-    else:
-        reg, rho = Ellipsoid((0.4, 0.0, 0.3), (0.15, 0.1, 0.08)), 0.0
-    f = _spatial.build_spatial_field(reg, DELTA, DELTA_D, rho)
-    mp.undo()
-    return f
+def spatial(request, coarse_spatial_field):
+    return coarse_spatial_field(request.param, DELTA, DELTA_D)
 
 
 def _band_points(f, rng, m: int, q_lo: float, q_hi: float, edges: bool = False):
