@@ -156,12 +156,14 @@ class BoxChart:
                             np.array([arc_cells, _piece_cells(hi - lo, h), arc_cells])))
         return out
 
-    def coords(self, x: np.ndarray, q: np.ndarray):
-        """Face (m,), ``u`` (m, 2), ``grad u`` (m, 2, 3) of band points ``x`` (m, 3)."""
+    def coords(self, x: np.ndarray, q: np.ndarray, axis: np.ndarray | None = None):
+        """Face (m,), ``u`` (m, 2), ``grad u`` (m, 2, 3) of band points ``x`` (m, 3); ``axis``
+        (m,) forces the face's normal axis (that face's chart continued past its seams, for
+        the face-seam blend of :mod:`~vpf_sym.control._band_faces`)."""
         y = np.clip(x, self.lo, self.hi)
         w = x - y
         r = np.arange(len(x))
-        i = np.argmax(np.abs(w), axis=1)
+        i = np.argmax(np.abs(w), axis=1) if axis is None else np.asarray(axis, dtype=int)
         wi = w[r, i]
         sg = np.where(wi < 0, -1.0, 1.0)
         awi = np.maximum(np.abs(wi), 1e-300)
@@ -184,13 +186,17 @@ class BoxChart:
         d = np.linalg.norm(w, axis=1)
         return d - self.rho, w / np.maximum(d, 1e-300)[:, None]
 
-    def coords1(self, x: list[float]):
-        """Single point: ``(q_n + rho, e, face, u_a, u_b, grad u_a, grad u_b)`` (floats/lists)."""
+    def coords1(self, x: list[float], axis: int = -1):
+        """Single point: ``(q_n + rho, e, face, u_a, u_b, grad u_a, grad u_b)`` (floats/lists);
+        ``axis`` >= 0 forces the normal axis (as :meth:`coords`)."""
         lo, hi = self.lo_list
         y = [min(max(x[t], lo[t]), hi[t]) for t in range(3)]
         w = [x[t] - y[t] for t in range(3)]
         aw = [abs(v) for v in w]
-        i = 0 if aw[0] >= aw[1] and aw[0] >= aw[2] else (1 if aw[1] >= aw[2] else 2)
+        if axis >= 0:
+            i = axis
+        else:
+            i = 0 if aw[0] >= aw[1] and aw[0] >= aw[2] else (1 if aw[1] >= aw[2] else 2)
         sg = -1.0 if w[i] < 0 else 1.0
         awi = max(aw[i], 1e-300)
         dist = math.sqrt(w[0] ** 2 + w[1] ** 2 + w[2] ** 2)
@@ -246,10 +252,11 @@ class RayChart:
     def center(self) -> np.ndarray:
         return self.c
 
-    def coords(self, x: np.ndarray, q: np.ndarray):
+    def coords(self, x: np.ndarray, q: np.ndarray, axis: np.ndarray | None = None):
+        """As :meth:`BoxChart.coords` (``axis`` forces the face's normal axis)."""
         z = (x - self.c) / self.s
         r = np.arange(len(z))
-        i = np.argmax(np.abs(z), axis=1)
+        i = np.argmax(np.abs(z), axis=1) if axis is None else np.asarray(axis, dtype=int)
         zi = z[r, i]
         sg = np.where(zi < 0, -1.0, 1.0)
         zi = np.where(np.abs(zi) > 1e-300, zi, 1.0)  # the centre itself (deep inside A)
@@ -269,18 +276,26 @@ class RayChart:
         q, _, e = self.region.closest(x)
         return q, e
 
-    def coords1(self, x: list[float]):
+    def coords1(self, x: list[float], axis: int = -1):
         """Single point: ``(q_n, e_n, face, u_a, u_b, grad u_a, grad u_b)`` (floats/lists) for
         an ellipsoid: the nearest point by the scalar form of
-        :func:`~vpf_sym.control._ellipsoid.ellipsoid_nearest1`."""
+        :func:`~vpf_sym.control._ellipsoid.ellipsoid_nearest1`; ``axis`` >= 0 forces the
+        normal axis."""
         c, s = self.lists
         a = self.region.semi_axes  # type: ignore[attr-defined]
         y = [x[t] - c[t] for t in range(3)]
         q, e = ellipsoid_nearest1(y, list(a))
-        z = [x[t] - c[t] for t in range(3)]
-        zs = [z[t] / s[t] for t in range(3)]
+        return (q, e, *self.rays1(x, axis))
+
+    def rays1(self, x: list[float], axis: int = -1):
+        """The chart part of :meth:`coords1`: ``(face, u_a, u_b, grad u_a, grad u_b)``."""
+        c, s = self.lists
+        zs = [(x[t] - c[t]) / s[t] for t in range(3)]
         az = [abs(v) for v in zs]
-        i = 0 if az[0] >= az[1] and az[0] >= az[2] else (1 if az[1] >= az[2] else 2)
+        if axis >= 0:
+            i = axis
+        else:
+            i = 0 if az[0] >= az[1] and az[0] >= az[2] else (1 if az[1] >= az[2] else 2)
         sg = -1.0 if zs[i] < 0 else 1.0
         zi = zs[i] if abs(zs[i]) > 1e-300 else 1.0
         out = []
@@ -290,7 +305,7 @@ class RayChart:
             g[j] = 1.0 / abs(zi) / s[j]
             g[i] = -zs[j] * sg / zi**2 / s[i]
             out.append((zs[j] / abs(zi), g))
-        return q, e, 2 * i + (sg < 0), out[0][0], out[1][0], out[0][1], out[1][1]
+        return 2 * i + (sg < 0), out[0][0], out[1][0], out[0][1], out[1][1]
 
     @property
     def lists(self) -> tuple[list[float], list[float]]:

@@ -35,8 +35,11 @@ jumped at the box chart's flat/arc piece breaks (default box table: median / 90 
 / 4.2 / 5.9 deg), at the tangential nodes where the 4-point stencil start switches (0.16 /
 0.68 / 0.96) and at the switching levels (0.0037 / 0.048 / 0.99); ellipsoid: 0.12 / 1.7 / 6.9
 at the ray chart's breaks, 0.028 / 0.12 / 0.61 at switching nodes, 0.0005 / 0.004 / 0.06 at
-levels. Two blends make ``Q_n`` continuous (jumps <= 3.3e-6 deg at a 1e-9 step, the rounding
-floor), the same arithmetic in the batch path, the one-point path and the CasADi twin
+levels; and at the face seams ``|w_i| = |w_j|`` (box edges, other coordinate anywhere: 0.58 /
+1.65 / 2.5; corners, three faces: 1.4 / 1.6 / 1.9; ellipsoid rays 0.059 / 0.27 / 0.84 and
+0.043 / 0.20 / 1.2; 300 seam points each). Three blends make ``Q_n`` continuous (jumps <=
+3.3e-6 deg at a 1e-9 step, the rounding floor; face seams and corners <= 1.2e-6), the same
+arithmetic in the batch path, the one-point path and the CasADi twin
 (:mod:`~vpf_sym.control._sx_spatial`):
 
 * piece breaks: in a layer ``|x_j - b| < PIECE (q_n + rho)`` the two pieces' slot terms,
@@ -52,14 +55,26 @@ floor), the same arithmetic in the batch path, the one-point path and the CasADi
   0.146 deg (levels), 0.161 -> 0.124 deg (tangential); the maxima stay within 1 %. The ray
   chart is one smooth map with the same node spacing on its three pieces (``Axis.smooth``),
   so its stencils now cross the breaks, which become ordinary switching nodes (ellipsoid
-  ``Q_n`` against the BEM within 1.5 cells of a break: median 0.030 -> 0.023 deg).
+  ``Q_n`` against the BEM within 1.5 cells of a break: median 0.030 -> 0.023 deg);
+* face seams: in a layer ``||v_i| - |v_j|| < W |v|`` (``v`` = ``w`` or the ray vector ``z``)
+  the faces' gradients, each on its chart continued past the seam with its own piece blend,
+  are blended by normalised smoothstep products, three faces at corners
+  (:mod:`~vpf_sym.control._band_faces`; ``W`` = ``FACE`` 0.1 boxes, ``FACE_RAY`` 0.02
+  ellipsoids). ``Q_n`` against the direct BEM at 500 layer points (0.15-0.85 delta), median /
+  mean: box edges 0.262 / 0.319 -> 0.116 / 0.165 deg, corners 0.341 / 0.346 -> 0.122 / 0.127;
+  ellipsoid edges 0.032 / 0.044 -> 0.029 / 0.040, corners 0.025 / 0.028 -> 0.023 / 0.025
+  (ellipsoid ``W`` 0.05: corner median unchanged, 0.1: worse; box 0.2: only 56-68 % of the
+  points closer).
 
-Values ``V1n``, ``V2n`` stay the chosen pieces' and stencils' (continuous already), so the
+Values ``V1n``, ``V2n`` stay the chosen faces', pieces' and stencils' (continuous already), so the
 Dirichlet levels and ``Q_n = e_n`` there (the piece blend's normal correction fades out at
 both end levels) are exact as before; outside all layers the one-point path is bit for bit
 the unblended one. Cost (one point, default box, load ~2): median 33 -> 39 us over random band
 points, 34 -> 65 us in piece-break layers; SX twin of the export test's box 6.1k -> 10.2k
-instructions (C 0.58 -> 0.72 MB).
+instructions (C 0.58 -> 0.72 MB). The face blend (load ~3): random band points 42 -> 48 us
+(box), 65 -> 66 us (ellipsoid); in face layers 43 -> 84 us at box edges, 43 -> 106 us at
+corners, 66 -> 101 / 63 -> 116 us (ellipsoid); SX twin 10.2k -> 26.5k instructions (box; C
+0.72 -> 1.14 MB, gcc -O2 5 -> 13 s), 15.1k -> 21.1k (ellipsoid; 0.70 -> 0.84 MB).
 
 N >= 4 boxes and ellipsoids have their own tables, on a folded orthant chart with face and
 piece-break blends (:mod:`~vpf_sym.control._spatial_nd`).
@@ -82,6 +97,7 @@ from vpf_sym.control._band_chart import (
     stencil1,
     stencils,
 )
+from vpf_sym.control._band_faces import face_grad, face_grad1
 from vpf_sym.control._band_seams import interp1, interp_st, piece_grad, piece_grad1
 from vpf_sym.control._grid import _weights
 from vpf_sym.control.fields import C_V1N, BandField, FieldSample, NdLac, _kernel_chi, projected_goal
@@ -221,6 +237,7 @@ class SpatialBandField(BandField):
         if isinstance(ch, BoxChart):  # piece-break layers (_band_seams)
             grad = piece_grad(self.F1, self.axes, ch.L, ch.lo, ch.hi, x, e, face, u, gu, sts,
                               s, ds_dq, der, grad)
+        grad = face_grad(self, x, q, e, s, ds_dq, face, grad)  # face seams (_band_faces)
         return q, e, face, u, v1, grad, sts
 
     def V1n(self, x) -> np.ndarray:
@@ -265,6 +282,7 @@ class SpatialBandField(BandField):
                                   (ua, ub), (sa, sb), (ga, gb), s, ds_dq, der)
             if blended is not None:
                 grad = blended
+        grad = face_grad1(self, xl, q, e, s, ds_dq, face, grad)  # face seams (_band_faces)
         return q, e, face, sa, sb, v1, grad
 
     def _sample1(self, x: np.ndarray) -> FieldSample:

@@ -15,7 +15,8 @@ exact ``if_else`` selections of constants), the tensor interpolation ``_interp1`
 Also twinned: the seam blends of issue #4 (``_band_seams.piece_grad1`` for boxes: both slots'
 other-piece lookups are always built, the piece and the layer chosen by ``if_else``; the
 switching-node stencils of ``_grid.switch1``, here always 5 weights, the chosen 4 zero padded
-outside the layers).
+outside the layers; the face-seam blend ``_band_faces.face_grad1`` for both charts: the two
+other normal axes' faces are always evaluated, the layer chosen by ``if_else``).
 
 Table entries are fetched by a CasADi ``linear`` interpolant over the flat node index
 ``(face, i_a, i_b)`` at integer arguments (weights exactly 0 and 1: the entry itself), with the
@@ -33,7 +34,7 @@ from types import SimpleNamespace
 import casadi as ca
 import numpy as np
 
-from vpf_sym.control import _band_seams, _grid
+from vpf_sym.control import _band_faces, _band_seams, _grid
 from vpf_sym.control._band_chart import BoxChart, RayChart
 from vpf_sym.control._sx_fields import (
     SymbolicUnsupportedError,
@@ -196,6 +197,82 @@ def _piece_grad(fld, tbl, x, w, dist, e, face, i, sg, awi, us, sts, ks, gs, s, d
             for c in range(3)]
 
 
+def _face_seams(fld, tbl, x, v, q, e, s, ds_dq, i, grad):
+    """``_band_faces.face_grad1``: ``grad V1n`` blended over the faces of the three normal
+    axes in a face-seam layer (the chosen face's ``grad``; the two others' charts continued,
+    their stencils forced onto the piece of the clipped coordinate, their own piece blend for
+    boxes), ``grad`` elsewhere (exactly)."""
+    wd = _band_faces.width(fld.chart)
+    av = [ca.fabs(c) for c in v]
+    r = ca.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
+    wr = wd * ca.if_else(r > 0, r, 1.0)
+    a = []
+    for k in range(3):
+        p = ca.SX(1.0)
+        for m in range(3):
+            if m != k:
+                tt = clip(0.5 + 0.5 * (av[k] - av[m]) / wr, 0.0, 1.0)
+                p = p * (tt * tt * (3.0 - 2.0 * tt))
+        a.append(p)
+    tot = a[0] + a[1] + a[2]
+    lay = ca.logic_and(r > 0, _pick(i, a) < 1.0)
+    out = [(_pick(i, a) / tot) * grad[c] for c in range(3)]
+    for t in (1, 2):
+        k = ca.fmod(i + t, 3.0)  # the other normal axes (symbolic)
+        gk = _one_face(fld, tbl, x, v, q, e, s, ds_dq, k)
+        out = [out[c] + (_pick(k, a) / tot) * gk[c] for c in range(3)]
+    return [ca.if_else(lay, out[c], grad[c]) for c in range(3)]
+
+
+def _one_face(fld, tbl, x, v, q, e, s, ds_dq, k):
+    """``_band_faces._one_face1``: ``grad V1n`` on the face of the symbolic normal axis ``k``."""
+    ch, axes = fld.chart, fld.axes
+    vk = _pick(k, v)
+    sg = ca.if_else(vk < 0, -1.0, 1.0)
+    face = 2.0 * k + ca.if_else(sg < 0, 1.0, 0.0)
+    z = ca.SX(0.0)
+    us, gs = [], []
+    box = isinstance(ch, BoxChart)
+    if box:
+        lo, hi = ch.lo_list
+        L = float(ch.L)
+        awi = ca.fmax(ca.fabs(vk), 1e-300)
+    else:
+        sc = ch.lists[1]
+        zi = ca.if_else(ca.fabs(vk) > 1e-300, vk, 1.0)
+        sk = _pick(k, [ca.SX(c) for c in sc])
+    for t in (1, 2):
+        j = ca.fmod(k + t, 3.0)
+        vj = _pick(j, v)
+        if box:
+            nz = vj != 0
+            den = vj**2 + awi**2
+            gj = ca.if_else(nz, L * awi / den, 1.0)
+            gk = ca.if_else(nz, -L * vj * sg / den, 0.0)
+            xj = _pick(j, [clip(x[c], lo[c], hi[c]) for c in range(3)])
+            us.append(xj + L * ca.atan2(vj, awi))
+        else:
+            gj = 1.0 / ca.fabs(zi) / _pick(j, [ca.SX(c) for c in sc])
+            gk = -vj * sg / zi**2 / sk
+            us.append(vj / ca.fabs(zi))
+        gs.append([ca.if_else(j == float(c), gj, ca.if_else(k == float(c), gk, z))
+                   for c in range(3)])
+    sts, ks = [], []
+    for t in (1, 2):
+        piece = _stencil1(axes, k, t, us[t - 1])[1]
+        sts.append(_forced_stencil1(axes, k, t, us[t - 1], piece))
+        ks.append(piece)
+    der = tbl.interp1(face, sts[0], sts[1], s)
+    _, da, db, ds = der
+    kq = ds * ds_dq
+    grad = [kq * e[c] + da * gs[0][c] + db * gs[1][c] for c in range(3)]
+    if box and _band_seams.PIECE > 0:
+        dist = ca.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
+        grad = _piece_grad(fld, tbl, x, v, dist, e, face, k, sg, awi, tuple(us), tuple(sts),
+                           tuple(ks), tuple(gs), s, ds_dq, der, grad)
+    return grad
+
+
 class _Table:
     """Exact SX lookups of one table ``F`` (6, n, n, nq) and ``_interp1``."""
 
@@ -336,6 +413,10 @@ def spatial_sample(fld, x, tag: str) -> SimpleNamespace:
     if isinstance(ch, BoxChart) and _band_seams.PIECE > 0:  # piece-break layers (_band_seams)
         grad = _piece_grad(fld, t1, x, w, dist, e, face, i, sg, awi, (ua, ub), (sa, sb),
                            (ka, kb), (ga, gb), s, ds_dq, der, grad)
+    if _band_faces.width(ch) > 0:  # face-seam layers (_band_faces)
+        v = w if isinstance(ch, BoxChart) else [(x[t] - ch.lists[0][t]) / ch.lists[1][t]
+                                                for t in range(3)]
+        grad = _face_seams(fld, t1, x, v, q, e, s, ds_dq, i, grad)
     g = ca.sqrt(grad[0] ** 2 + grad[1] ** 2 + grad[2] ** 2)
     big = g > 1e-12
     gsafe = ca.if_else(big, g, 1.0)

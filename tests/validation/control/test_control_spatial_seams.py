@@ -1,6 +1,7 @@
-"""3-D box and ellipsoid band tables: ``Q_n`` continuous across the chart's piece breaks and
-stencil-switching nodes (issue #4; ``_band_seams`` piece-break blend for boxes, ``_grid.switch``
-node blend for both; an ellipsoid's ray-chart breaks are such nodes).
+"""3-D box and ellipsoid band tables: ``Q_n`` continuous across the chart's piece breaks,
+stencil-switching nodes and face seams (issue #4; ``_band_seams`` piece-break blend for boxes,
+``_grid.switch`` node blend for both, an ellipsoid's ray-chart breaks being such nodes;
+``_band_faces`` face-seam blend for both, edges and corners).
 
 Independent answers: the one-sided limits of ``Q_n`` at a seam (a continuous field gives the
 same direction on both sides up to the step), the unblended table away from the layers (the
@@ -16,8 +17,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from vpf_sym.control import _band_seams, _grid, _spatial
-from vpf_sym.control._band_chart import FACE_AXES
+from vpf_sym.control import _band_faces, _band_seams, _grid, _spatial
+from vpf_sym.control._band_chart import FACE_AXES, BoxChart
 from vpf_sym.control._sx_spatial import spatial_sample
 
 DELTA, DELTA_D = 0.1, 0.04
@@ -76,6 +77,8 @@ def _old_table(f, smooth: bool = False):
     mp = pytest.MonkeyPatch()
     mp.setattr(_band_seams, "PIECE", 0.0)
     mp.setattr(_grid, "SWITCH", 0.0)
+    mp.setattr(_band_faces, "FACE", 0.0)
+    mp.setattr(_band_faces, "FACE_RAY", 0.0)
     axes = [a for a in {id(a): a for a in f.axes}.values() if a.smooth and not smooth]
     try:
         for a in axes:
@@ -227,9 +230,13 @@ def test_paths_agree_inside_the_layers(field):
 def test_hopf_holds_in_the_layers(box):
     """``Q_n = e_n`` on Gamma and Gamma_delta also where the piece blend is active (its normal
     correction fades out at both end levels)."""
-    f = box
+    _assert_hopf(box, lambda lev: _layer_points(box, np.random.default_rng(6), 90, lev, lev))
+
+
+def _assert_hopf(f, points):
+    """``Q_n = e_n`` (batch and one point) at ``points(level)`` on Gamma and Gamma_delta."""
     for level in (0.0, 1.0):
-        x = _layer_points(f, np.random.default_rng(6), 90, level, level)
+        x = points(level)
         e = f.region.closest(x)[2]
         np.testing.assert_allclose(f.Qn(x), e, atol=EXACT, err_msg=f"batch, q = {level} delta")
         np.testing.assert_allclose(_one(f, x), e, atol=EXACT, err_msg=f"one point, {level}")
@@ -245,6 +252,117 @@ def test_blends_do_not_move_qn_away_from_the_bem(field):
     with _old_table(f):
         old = _deg(f.Qn(x), -G)
     print(f"Q_n vs direct BEM in the layers, median / mean [deg]: unblended "
+          f"{np.median(old):.4g} / {old.mean():.4g}, blended {np.median(new):.4g} / "
+          f"{new.mean():.4g}")
+    assert np.median(new) <= np.median(old) and new.mean() <= MEAN_SLACK * old.mean()
+
+
+# Face seams (_band_faces). The unblended tables jump there by median 0.5-1.4 deg (box edges /
+# corners) and 0.04-0.06 deg (ellipsoid), at least 2e-3 deg at some seam of the sample
+# (printed by the test): OLD_JUMP_DEG fails the old code at every such seam sample.
+N_FACE = 40
+# Q_n against the direct BEM in the face layers (coarse tables), unblended -> blended, median
+# / mean: printed by the test; the median must not rise, the mean by at most MEAN_SLACK.
+
+
+def _vec(f, x):
+    """The chart-independent vector whose largest component picks the face."""
+    ch = f.chart
+    return x - np.clip(x, ch.lo, ch.hi) if isinstance(ch, BoxChart) else (x - ch.c) / ch.s
+
+
+def _seam_point(f, rng, corner: bool, q: float):
+    """A point of the level ``q`` on a face seam (``corner``: where three faces meet), its
+    face, chart coordinates and the slot ``t`` that ends there."""
+    face = int(rng.integers(6))
+    _, j, k = FACE_AXES[face // 2]
+    ax = [f.axes[j], f.axes[k]]
+    u = np.array([rng.uniform(a.breaks[0], a.breaks[3]) for a in ax])
+    t = int(rng.integers(2))
+    u[t] = ax[t].breaks[3] if rng.integers(2) else ax[t].breaks[0]
+    if corner:
+        u[1 - t] = ax[1 - t].breaks[3] if rng.integers(2) else ax[1 - t].breaks[0]
+    return f.chart.points(face, u[None], q)[0], face, u, t
+
+
+def _face_pairs(f, rng, corner: bool, m: int):
+    """Points (2, m, 3) just either side of a face seam (edges or corners): from the seam
+    point, -+ STEP * delta along the chart direction that leaves the face across the seam."""
+    out = np.empty((2, m, 3))
+    for n in range(m):
+        q = rng.uniform(0.1, 0.9) * f.delta
+        x0, face, u, t = _seam_point(f, rng, corner, q)
+        ax = f.axes[FACE_AXES[face // 2][1 + t]]
+        u2 = u.copy()
+        u2[t] += 1e-6 * (-1.0 if u[t] > ax.breaks[1] else 1.0)  # into the face
+        d = x0 - f.chart.points(face, u2[None], q)[0]
+        d /= np.linalg.norm(d)
+        out[:, n] = x0 - STEP * f.delta * d, x0 + STEP * f.delta * d
+    return out
+
+
+def _face_points(f, rng, m: int, q_lo: float, q_hi: float):
+    """Points in face-seam layers on levels in ``[q_lo, q_hi] delta`` (half near corners):
+    seam points moved off the seam by up to the layer width and back onto their level."""
+    wd = _band_faces.width(f.chart)
+    out: list = []
+    for _ in range(50 * m):  # about half the candidates land in a layer
+        if len(out) == m:
+            break
+        q = rng.uniform(q_lo, q_hi) * f.delta
+        x, _, _, _ = _seam_point(f, rng, len(out) % 2 == 1, q)
+        x = x + rng.uniform(-1.0, 1.0, 3) * wd * np.linalg.norm(x - f.chart.center)
+        for _ in range(4):  # Newton along e_n back onto the level q (q_n is a distance)
+            d, _, e = f.region.closest(x[None])
+            x = x - (d[0] - f.rho - q) * e[0]
+        v = np.sort(np.abs(_vec(f, x[None])[0]))
+        if v[2] - v[1] < wd * np.linalg.norm(v):
+            out.append(x)
+    assert len(out) == m, "too few candidates in the face-seam layers (FACE = 0?)"
+    return np.array(out)
+
+
+@pytest.mark.parametrize("corner", [False, True], ids=["edges", "corners"])
+def test_face_seam_limits_agree(field, corner):
+    f = field
+    pairs = _face_pairs(f, np.random.default_rng(11 + corner), corner, N_FACE)
+    one = _deg(_one(f, pairs[0]), _one(f, pairs[1]))
+    batch = _deg(f.sample(pairs[0]).Qn, f.sample(pairs[1]).Qn)
+    assert one.max() < JUMP_DEG, f"one-point Q_n jumps {one.max():.2e} deg"
+    assert batch.max() < JUMP_DEG, f"batch Q_n jumps {batch.max():.2e} deg"
+    with _old_table(f, smooth=True):  # the face blend (and the others) off
+        old = _deg(_one(f, pairs[0]), _one(f, pairs[1]))
+    print(f"face seams ({'corners' if corner else 'edges'}): unblended jumps median "
+          f"{np.median(old):.3g} max {old.max():.3g} deg; blended max {one.max():.2e} deg")
+    assert old.max() > OLD_JUMP_DEG
+
+
+def test_face_blend_paths_agree(field):
+    f = field
+    x = _face_points(f, np.random.default_rng(12), 40, 0.0, 1.0)
+    xs = ca.SX.sym("x", 3)
+    smp = spatial_sample(f, xs, "faces")
+    fn = ca.Function("faces", [xs], [smp.Qn])
+    batch = f.sample(x).Qn
+    for n in range(len(x)):
+        one = f.sample(x[n : n + 1]).Qn[0]
+        np.testing.assert_allclose(batch[n], one, rtol=0, atol=PATHS, err_msg="batch")
+        np.testing.assert_allclose(np.array(fn(x[n])).ravel(), one, rtol=0, atol=PATHS,
+                                   err_msg="SX")
+
+
+def test_face_blend_keeps_hopf(field):
+    _assert_hopf(field, lambda lev: _face_points(field, np.random.default_rng(13), 40, lev, lev))
+
+
+def test_face_blend_does_not_move_qn_away_from_the_bem(field):
+    f = field
+    x = _face_points(f, np.random.default_rng(14), 200, 0.15, 0.85)
+    G = f.sol_v1n.evaluate(x)[1]
+    new = _deg(f.Qn(x), -G)
+    with _old_table(f, smooth=True):
+        old = _deg(f.Qn(x), -G)
+    print(f"Q_n vs direct BEM in the face layers, median / mean [deg]: unblended "
           f"{np.median(old):.4g} / {old.mean():.4g}, blended {np.median(new):.4g} / "
           f"{new.mean():.4g}")
     assert np.median(new) <= np.median(old) and new.mean() <= MEAN_SLACK * old.mean()
