@@ -37,6 +37,10 @@ layer; session 6, load 1.1-1.3, compiled sample: 5-D box 12.6 us at the band poi
 layers; 10.9 on the BEM pickle), 14.2 / 19.7 with one / two piece layers plus a face layer;
 6-D ur5 box 21.4 (that band point is in one piece layer; 15.6 off every layer on the BEM
 pickle), 21.4 / 39.6; ``u`` in the band 52 / 53 / 64 us (5-D box, 6-D ellipsoid, 6-D box).
+The level blend and the fold fade (session 7, last column: the band point moved into a
+level-blend layer, and the two-piece-layer point too; load 1.7-2.0): 5-D box 14.6 us at the
+band point, 17.5 / 30.1 in a level layer; 6-D box 26.6, 26.8 / 54.0; off every layer on the
+BEM pickles 11.2 / 17.4 us (5-D / 6-D box; the code before: 11.0 / 16.8, same load ~1.5).
 
 Prints Markdown tables. Run: ``python benchmarks/bench_control.py`` (``--quick``: a smoke run
 at a coarse BEM resolution; ``--nd 5 6``: only the harmonic 5-D / 6-D fields, see
@@ -543,20 +547,23 @@ def _nd_sample(n: int) -> None:
 
     print("\n| N-D table field (stand-in table, mode vpf) | sample compiled [us] | sample "
           "Python [us] | u in band [us] | u outside band [us] | compiled, 1 / 2 piece layers "
-          "+ a face layer [us] |")
-    print("|---|---|---|---|---|---|")
+          "+ a face layer [us] | compiled, level layer / + 2 piece layers + a face layer [us] |")
+    print("|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
         for name, ctrl, q_in, q_out in _nd_sample_cases(tmp):
             fld = ctrl.steering[0].field
             x = q_in[None]
             fast = _best(lambda: fld.sample(x), n)  # noqa: B023 (called inside the loop)
             slow = _best(lambda: fld._sample1(x), max(n // 10, 20))  # noqa: B023
-            lay = "-"
+            lay, lev = "-", "-"
             if fld.chart.kind == "box":  # the piece blend (issue #4): points in its layers
+                pts = _layer_points(fld, q_in)
                 lay = " / ".join(f"{_best(lambda: fld.sample(p), n):.1f}"  # noqa: B023
-                                 for p in _layer_points(fld, q_in))
+                                 for p in pts)
+                lev = " / ".join(f"{_best(lambda: fld.sample(p), n):.1f}"  # noqa: B023
+                                 for p in (_level_point(fld, x), _level_point(fld, pts[1])))
             print(f"| {name} | {fast:.1f} | {slow:.0f} | {_time(ctrl, q_in, n):.1f} | "
-                  f"{_time(ctrl, q_out, n):.1f} | {lay} |")
+                  f"{_time(ctrl, q_out, n):.1f} | {lay} | {lev} |")
 
 
 def _layer_points(fld, x: np.ndarray) -> list[np.ndarray]:
@@ -577,6 +584,22 @@ def _layer_points(fld, x: np.ndarray) -> list[np.ndarray]:
             uu[0, 2] = ch.breaks[cols[0, 2], 2] * (1.0 - 1e-3)
         out.append(ch.points(int(i[0]), uu, q))
     return out
+
+
+def _level_point(fld, x: np.ndarray) -> np.ndarray:
+    """(1, N): ``x`` (1, N, a box band point) moved along its normal into the level-blend
+    layer of the first switching level node above it (``us = l + LAM / 2``)."""
+    from vpf_sym.control import _orthant_chart as O
+
+    nq = fld.F1.shape[-1]
+    d, _, e = fld.region.closest(x)
+    lam = np.log1p(fld.delta / fld.kappa1)
+    us = np.log1p((d[0] - fld.rho) / fld.kappa1) / lam * (nq - 1)
+    sw = [lv for lv in range(1, nq - 1)
+          if O.level_start1(lv - 0.5, nq) != O.level_start1(lv + 0.5, nq)]
+    lv = next((v for v in sw if v >= us), sw[-1]) + 0.5 * O.LAM
+    q = fld.kappa1 * np.expm1(lv / (nq - 1) * lam)
+    return x + (q - (d[0] - fld.rho)) * e
 
 
 def _best(fn, n: int, repeats: int = 5) -> float:

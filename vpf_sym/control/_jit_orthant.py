@@ -10,7 +10,10 @@ The same arithmetic as ``NdSpatialBandField._sample1`` of :mod:`~vpf_sym.control
   (``Box._closest``); ellipsoids by the safeguarded Newton solve of
   :func:`~vpf_sym.control._ellipsoid.ellipsoid_nearest1`;
 * per-slot 4-point Lagrange stencils inside one piece, the graded level map ``_qmap1`` and
-  the level stencil of :func:`~vpf_sym.control._orthant_chart.level_start1`;
+  the level stencil of :func:`~vpf_sym.control._orthant_chart.level_start1`; in a
+  level-blend layer (:func:`~vpf_sym.control._orthant_chart.level_blend1`, ``_level_blend``)
+  the ``d/ds`` row of every contraction is the blended one on five levels (``_gather``'s
+  ``lsh``, ``d5``), then floored;
 * the ``4^N`` block of ``F1`` contracted level axis first, then the slots last to first, into
   the value, the ``N - 1`` slot derivatives and ``d/ds`` (the numeric path contracts slot 0
   first: the two differ by the rounding of the summation order only, ~1e-16 relative);
@@ -25,7 +28,9 @@ The same arithmetic as ``NdSpatialBandField._sample1`` of :mod:`~vpf_sym.control
   piece-break layer (:func:`~vpf_sym.control._orthant_chart.face_grad`: one more
   contraction per blended slot, that slot's stencil on the other piece),
   ``Q_n = -grad / |grad|`` (``e`` if
-  ``|grad| <= 1e-12``), ``V2n`` clipped to [0, 1] inside ``(delta_d, delta)``, ``V2t``;
+  ``|grad| <= 1e-12``), each slot's term scaled by its fold weight near a centre plane
+  (:func:`~vpf_sym.control._orthant_chart.fold_weight1`, in ``_slots`` and for the
+  piece-blended terms), ``V2n`` clipped to [0, 1] inside ``(delta_d, delta)``, ``V2t``;
 * the N-D LAC of ``_NdLacMixin._lac_eval``: ``Q_t`` (projected goal or skew) and the
   kernel-smoothed partition ``chi_T`` at the foot point ``x - max(q, 0) Q_n``.
 
@@ -51,7 +56,7 @@ import numpy as np
 # compile-time constants: numba's disk cache keys on this file, so after changing any of
 # them in _orthant_chart or _slope_floor, touch this file (or clear __pycache__) or the old
 # kernels are reused
-from vpf_sym.control._orthant_chart import BLEND, PIECE, PIECE_END
+from vpf_sym.control._orthant_chart import BLEND, FOLD, LAM, PIECE, PIECE_END
 from vpf_sym.control._slope_floor import floor_slope1
 
 _NF = 9  # scalars at the head of fgeo
@@ -88,6 +93,29 @@ def _level_start(us, nq):
     """``_orthant_chart.level_start1`` (one-sided stencil on the second level interval)."""
     k = math.floor(us)
     return min(max(1 if k == 1 else k - 1, 0), nq - 4)
+
+
+@nb.njit(cache=True)
+def _level_blend(us, nq, d5):
+    """``_orthant_chart.level_blend1``: ``lo`` (-1 off the layers) and the blended level-slope
+    row on levels ``lo .. lo + 4`` (into ``d5``, d/ds units)."""
+    if LAM <= 0 or nq < 5:
+        return -1
+    lv = math.floor(us + 0.5)
+    if lv <= 0 or lv >= nq - 1 or abs(us - lv) >= LAM:
+        return -1
+    lo = _level_start(lv - 0.5, nq)
+    if _level_start(lv + 0.5, nq) == lo:
+        return -1
+    t = (us - lv + LAM) / (2.0 * LAM)
+    b = t * t * (3.0 - 2.0 * t)
+    w, da, db = np.empty(4), np.empty(4), np.empty(4)
+    _weights(us - lo - 1, w, da)
+    _weights(us - lo - 2, w, db)
+    for c in range(5):
+        d5[c] = (((1.0 - b) * da[c] if c < 4 else 0.0) + (b * db[c - 1] if c > 0 else 0.0)) \
+            * (nq - 1)
+    return lo
 
 
 @nb.njit(cache=True)
@@ -167,16 +195,22 @@ def _offsets(face, start, nmax, nnode, nq, iq, offs):
 
 
 @nb.njit(cache=True)
-def _gather(Ff, offs, wl, wd, val, der, two):
+def _gather(Ff, offs, wl, wd, val, der, two, lsh, d5):
     """Level-contract the stencil nodes ``offs`` of the flat table ``Ff``: ``val[node]`` with
-    the level weights ``wl``, ``der[node]`` with ``wd`` (only when ``two``)."""
+    the level weights ``wl``, ``der[node]`` with ``wd`` (only when ``two``); ``lsh`` 0 / -1:
+    a level-blend layer, ``der`` with the 5-level row ``d5`` from level ``iq + lsh`` (1: off
+    the layers)."""
     w0, w1, w2, w3 = wl[0], wl[1], wl[2], wl[3]
     d0, d1, d2, d3 = wd[0], wd[1], wd[2], wd[3]
     for node in range(len(offs)):
         o = offs[node]
         f0, f1, f2, f3 = Ff[o], Ff[o + 1], Ff[o + 2], Ff[o + 3]
         val[node] = f0 * w0 + f1 * w1 + f2 * w2 + f3 * w3
-        if two:
+        if two and lsh <= 0:
+            o += lsh
+            der[node] = (Ff[o] * d5[0] + Ff[o + 1] * d5[1] + Ff[o + 2] * d5[2]
+                         + Ff[o + 3] * d5[3] + Ff[o + 4] * d5[4])
+        elif two:
             der[node] = f0 * d0 + f1 * d1 + f2 * d2 + f3 * d3
 
 
@@ -229,7 +263,8 @@ def _stencil(b0, b1, b2, c0, c1, u, piece, W, dW):
 @nb.njit(cache=True)
 def _slots(i, box, w, y, S, L, br, cells, start, W, dW, gj, gi, jax):
     """Face ``i``'s slot stencils (first node, weights, d/du weights) and chart gradients
-    into the given buffers."""
+    (times the slot's fold weight, ``_orthant_chart.fold_weight1``) into the given
+    buffers."""
     n = len(w)
     wi = max(w[i], 1e-300)
     for t in range(n - 1):
@@ -248,6 +283,12 @@ def _slots(i, box, w, y, S, L, br, cells, start, W, dW, gj, gi, jax):
             u, gj[t], gi[t] = y[j], 1.0, 0.0
         start[t] = _stencil(br[3 * j], br[3 * j + 1], br[3 * j + 2], cells[2 * j],
                             cells[2 * j + 1], u, -1, W[t], dW[t])
+        if FOLD > 0:  # fold: the slot slope fades to 0 on the centre plane
+            tf = min(max((u - br[3 * j]) / (FOLD * (br[3 * j + 1] - br[3 * j])
+                                            / cells[2 * j]), 0.0), 1.0)
+            fw = tf * tf * (3.0 - 2.0 * tf)
+            if fw != 1.0:
+                gj[t], gi[t] = gj[t] * fw, gi[t] * fw
 
 
 @nb.njit(cache=True)
@@ -299,12 +340,13 @@ def _reference(Ff, offs, wr, W, hw):
 
 
 @nb.njit(cache=True)
-def _contract(i, F1, start, W, dW, iq, wq, dwq, nmax, offs, val, sd, der, wr, hw):
+def _contract(i, F1, start, W, dW, iq, wq, dwq, nmax, offs, val, sd, der, wr, hw, lsh, d5):
     """Face ``i``'s stencil block contracted level axis first, then the slots last to first:
-    the value (returned), ``d/ds`` in ``sd[0]``, the slot derivatives in ``der[:, 0]``."""
+    the value (returned), ``d/ds`` in ``sd[0]`` (level-blend row ``d5`` when ``lsh <= 0``),
+    the slot derivatives in ``der[:, 0]``."""
     d1 = len(start)
     _offsets(i, start, nmax, F1.shape[1], F1.shape[2], iq, offs)
-    _gather(F1.ravel(), offs, wq, dwq, val, sd, True)
+    _gather(F1.ravel(), offs, wq, dwq, val, sd, True, lsh, d5)
     ref = _reference(F1.ravel(), offs, wr, W, hw)
     size = 4**d1
     for t in range(d1 - 1, -1, -1):  # contract slot t (the last remaining axis), in place
@@ -325,14 +367,15 @@ def _contract(i, F1, start, W, dW, iq, wq, dwq, nmax, offs, val, sd, der, wr, hw
 
 @nb.njit(cache=True)
 def _face_grad(i, F1, start, W, dW, gj, gi, jax, iq, wq, dwq, ds_dq, e, sg, nmax, offs, val,
-               sd, der, grad, box, z, hi, w, L, br, cells, pw, s, wr, hw):
+               sd, der, grad, box, z, hi, w, L, br, cells, pw, s, wr, hw, lsh, d5):
     """Face ``i``'s ``V1n`` (returned) and ``grad V1n`` (into ``grad``) from its slot
     stencils; a slot whose axis is in a piece-break layer (``0 < pw_j < 1``, boxes) gets the
     blend of the two pieces' terms (``_orthant_chart.face_grad``): one more contraction with
     that slot on the other piece."""
     n = len(e)
     d1 = n - 1
-    v1 = _contract(i, F1, start, W, dW, iq, wq, dwq, nmax, offs, val, sd, der, wr, hw)
+    v1 = _contract(i, F1, start, W, dW, iq, wq, dwq, nmax, offs, val, sd, der, wr, hw, lsh,
+                   d5)
     k0 = sd[0] * ds_dq
     dp = np.empty(d1)
     for t in range(d1):
@@ -372,7 +415,7 @@ def _face_grad(i, F1, start, W, dW, gj, gi, jax, iq, wq, dwq, ds_dq, e, sg, nmax
                 Wo[tt, r], dWo[tt, r] = W[tt, r], dW[tt, r]
         sto[t] = _stencil(br[3 * j], br[3 * j + 1], br[3 * j + 2], cells[2 * j],
                           cells[2 * j + 1], uo, 0 if arc else 1, Wo[t], dWo[t])
-        _contract(i, F1, sto, Wo, dWo, iq, wq, dwq, nmax, offs, val, sd, der, wr, hw)
+        _contract(i, F1, sto, Wo, dWo, iq, wq, dwq, nmax, offs, val, sd, der, wr, hw, lsh, d5)
         other = der[t, 0]
         dA, dF = (dp[t], other) if arc else (other, dp[t])
         den = d * d + wi * wi
@@ -390,6 +433,11 @@ def _face_grad(i, F1, start, W, dW, gj, gi, jax, iq, wq, dwq, ds_dq, e, sg, nmax
             eb[kk] += (bo * fade) * (sg[kk] * wo[kk] / nw - e[kk])
         tj[t] = (1.0 - a) * dF + a * dA * (L * wi / den)
         ti[t] = a * dA * (-L * d / den)
+        if FOLD > 0:  # fold weight of the slot (_orthant_chart.fold_weight1, u = z_j here)
+            tf = min(max((z[j] - br[3 * j]) / (FOLD * (br[3 * j + 1] - br[3 * j])
+                                               / cells[2 * j]), 0.0), 1.0)
+            fw = tf * tf * (3.0 - 2.0 * tf)
+            tj[t], ti[t] = tj[t] * fw, ti[t] * fw
     acc = np.zeros(n)
     for t in range(d1):
         acc[jax[t]] += tj[t]
@@ -467,6 +515,9 @@ def sample1(x, fgeo, igeo, F1, F2, lac_pts, lac_lab, lac_vec, lac_mat):
     _secant(us, iq, nq, wr)
     for r in range(4):
         dwq[r] = dwq[r] * (nq - 1)
+    d5 = np.zeros(5)  # level blend (_orthant_chart.level_blend1): d/ds row on 5 levels
+    lo = _level_blend(us, nq, d5)
+    lsh = lo - iq if lo >= 0 else 1
     m = 4**d1
     val, sd = np.empty(m), np.empty(m)
     der = np.empty((d1, max(m // 4, 1)))
@@ -482,7 +533,8 @@ def sample1(x, fgeo, igeo, F1, F2, lac_pts, lac_lab, lac_vec, lac_mat):
         for t in range(n):
             pw[t] = _piece(z[t] - hi[t], r)
     v1 = _face_grad(i, F1, start, W, dW, gj, gi, jax, iq, wq, dwq, ds_dq, e, sg, nmax,
-                    offs, val, sd, der, grad, box, z, hi, w, L, br, cells, pw, s, wr, hw)
+                    offs, val, sd, der, grad, box, z, hi, w, L, br, cells, pw, s, wr, hw, lsh,
+                    d5)
     # face seams: partition of unity over the faces (_orthant_chart.blend_weights)
     asum = 1.0
     for k in range(n):
@@ -506,7 +558,7 @@ def sample1(x, fgeo, igeo, F1, F2, lac_pts, lac_lab, lac_vec, lac_mat):
                 _slots(k, box, w, y, S, L, br, cells, startk, Wk, dWk, gjk, gik, jaxk)
                 _face_grad(k, F1, startk, Wk, dWk, gjk, gik, jaxk, iq, wq, dwq, ds_dq, e,
                            sg, nmax, offs, val, sd, der, gk, box, z, hi, w, L, br, cells, pw, s,
-                           wr, hw)
+                           wr, hw, lsh, d5)
                 for kk in range(n):
                     tot[kk] += ak * gk[kk]
                 asum += ak
@@ -531,7 +583,7 @@ def sample1(x, fgeo, igeo, F1, F2, lac_pts, lac_lab, lac_vec, lac_mat):
         iq2 = _level_start(us2, nq2)
         _weights(us2 - iq2 - 1, wq, dwq)
         _offsets(i, start, nmax, F2.shape[1], nq2, iq2, offs)
-        _gather(F2.ravel(), offs, wq, dwq, val, sd, False)
+        _gather(F2.ravel(), offs, wq, dwq, val, sd, False, 1, d5)
         size = m
         for t in range(d1 - 1, -1, -1):
             size //= 4

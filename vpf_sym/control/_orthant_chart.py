@@ -69,12 +69,51 @@ returns (each face's, each forced piece's, so both blends inherit it) is floored
 under nonnegative C1 hat weights, negative wherever the table columns decrease, so ``Q_n .
 e_n > 0`` on box charts (the tangential cubic weights' negative lobes had mixed very unequal
 node slopes into a positive one: 6-D ur5 box, ``Q_n`` inward at 243 of 20,000 points on
-Gamma_delta), and ``F_s`` bit for bit where it is at least 3/4 of ``r``. Still open: at the
-interior level nodes the level stencil switches (:func:`level_start`) and ``F_s`` jumps
-there, so ``Q_n`` does across those level surfaces (300 crossings of the graded levels at a
-1e-9 step, median / 90 % / max: 6-D ur5 box 0.72 / 7.5 / 19 deg, 2.3 / 12 / 26 at the
-switching levels only; 5-D box 0.050 / 1.9 / 7.1; 4-D box 0.042 / 0.36 / 1.7; 4-D ellipsoid
-0.0037 / 0.026 / 0.11). Tangential nodes do not jump at N >= 4: each piece is one cubic.
+Gamma_delta), and ``F_s`` bit for bit where it is at least 3/4 of ``r``. (The blend
+of level stencils below feeds it the blended slope.)
+
+Level switches (issue #4, session 7). Along the level axis (``us = s (nq - 1)``, uniform in
+the graded ``s``) the stencil of :func:`level_start` switches at the interior level nodes ``l
+= 1, 3, 4, .., nq - 3``; the two cubics agree on the node (C0) but not in slope, so ``F_s``
+and ``Q_n`` jumped across those level surfaces (switching levels only, 300 crossings at a
+1e-9 step, median / 90 % / max: 6-D ur5 box 2.3 / 12 / 26 deg, 5-D box 0.27 / 2.8 / 7.1, 4-D
+box 0.11 / 0.50 / 1.7, 4-D ellipsoid 0.011 / 0.031 / 0.14; at the SPF stall of the 6-D ur5
+loop DOP853 chattered on them at rtol 1e-8). In the layer ``|us - l| < LAM`` about such a
+node the level slope is ``F_s = (1 - b) F_s^L + b F_s^R``, ``b = smoothstep((us - l + LAM) /
+(2 LAM))`` (:func:`level_blend1`), ``F_s^L`` / ``F_s^R`` the slopes of the stencils left
+(levels ``lo .. lo + 3``) and right (``lo + 1 .. lo + 4``) of the node, each its cubic
+continued past it: one ``d/ds`` row on the five levels ``lo .. lo + 4`` (:func:`level_rows1`,
+:func:`level_blend`) in every face and piece contraction, so the piece and face blends,
+linear in the contractions' slopes, compose with it in any order. The value ``V1n``, the
+tangential slopes and ``V2n`` stay the chosen stencil's (continuous already; blending them
+would change the values the build checks and the export compares). The floor acts after the
+blend, on the blended slope with the chosen stencil's reference (levels ``k .. k + 2`` only,
+in both stencils and the same from either side): ``Q_n . e_n > 0`` holds as before, and where
+the floor is inactive ``F_s`` is the blend. Off the layers everything is the one-stencil
+arithmetic bit for bit; ``LAM = 0`` switches the blend off. Measured (``/tmp/D6/ndjump.py``
+protocol, 300 crossings of the switching levels at a 1e-9 step, the same pickles): jumps
+<= 1.2e-6 deg after in all four fields (the step's rounding; every level: the same).
+``LAM = 0.25`` moves ``Q_n`` at 41-44 % of the band points (0.05-0.95 delta), median 6e-5 /
+3e-4 / 1.4e-3 / 5.7e-3 deg, max 0.06 / 0.68 / 3.5 / 27 deg (4-D ellipsoid / box, 5-D, 6-D
+box); against a direct BEM evaluation at 100 moved points, median / mean / max before ->
+after: 4-D box 0.249 / 0.498 / 4.28 -> 0.244 / 0.497 / 4.06 deg, 4-D ellipsoid 0.035 /
+0.068 / 1.03 -> 0.035 / 0.068 / 1.03, 5-D 0.65 / 1.19 / 6.6 -> 0.66 / 1.13 / 6.6, 6-D 3.9 /
+6.7 / 76 -> 4.1 / 6.4 / 74 (closer at 27 / 40 / 36 / 43 of 100: a continuity fix, it moves
+``Q_n`` by a share of the two stencils' disagreement, not toward the BEM). Tangential nodes do
+not jump at N >= 4 (each piece is one cubic; <= 1.2e-6 deg, the step's rounding).
+
+Centre planes (issue #4, session 7). The table is even about the centre (the fold ``z = c +
+|x - c|``), so the unfolded gradient's ``j`` component is ``sg_j F_t g_j``: on the plane ``x_j
+= c_j`` (the axis start ``u_j = b0``: boxes ``z_j = c_j`` on the flat piece, ellipsoid rays
+``u_j = 0``) it flips sign unless the slot slope ``F_t`` vanishes there, which the slot cubic
+does not ensure (the true field's does, by symmetry): ``Q_n`` jumped across the planes
+(``/tmp/A/fold.py``, 100 crossings at a 1e-9 step, median / 90 % / max: 6-D ur5 box 3.1 /
+10.5 / 17 deg, 5-D box 0.58 / 2.3 / 4.2, 4-D box 0.28 / 1.7 / 2.0, 4-D ellipsoid 0.05 / 0.15 /
+0.30). Within ``FOLD`` first-piece cells of the plane each slot's term of the gradient (the
+one-piece and the piece-blended one) is scaled by ``smoothstep((u_j - b0) / (FOLD h0))``
+(:func:`fold_weights`, :func:`fold_weight1`): 0 on the plane, C1, and 1 (bit for bit the old
+term) beyond; jumps after <= 1.5e-6 deg (the step's rounding). The level term and ``V1n``,
+``V2n`` are unchanged (even, continuous across the planes).
 
 :func:`sample1_compiled` is the control loop's one-point ``sample`` of a field on this chart,
 the compiled kernel of :mod:`._jit_orthant` (same arithmetic as
@@ -93,7 +132,7 @@ from types import ModuleType
 import numpy as np
 
 from vpf_sym.control._grid import _weights, _weights1
-from vpf_sym.control._slope_floor import floor_slope, hat_rows, secant_rows
+from vpf_sym.control._slope_floor import floor_slope, hat_rows, secant_row1, secant_rows
 from vpf_sym.control.fields import C_V1N, FieldSample
 from vpf_sym.control.obstacles import Region
 
@@ -106,6 +145,11 @@ PIECE = 0.05  # half-width of the piece-break layer (boxes) in d_j / |w|, d_j = 
 # from the BEM at the median)
 PIECE_END = 0.2  # the blended normal's correction fades out within this fraction of the
 # level coordinate s at both ends: Q_n = e_n on Gamma and Gamma_delta stays exact
+LAM = 0.25  # half-width of the level-blend layer in level cells (``us = s (nq - 1)``) about
+# each interior level node where the level stencil switches; 0 switches it off in every path
+# (module docstring; helper C's prototype value: switching-level jumps 33 -> 3.4e-6 deg)
+FOLD = 0.25  # width of the fold layer in cells of the first flat piece: slot slopes fade to 0
+# on the centre planes (module docstring); 0 switches it off in every path
 JIT_ENV = "VPF_SYM_JIT"  # "0": Python paths only (as for the BEM kernels, bem._fareval)
 _KERNEL: list = []  # the imported kernel module (or None), resolved on first use
 
@@ -250,6 +294,26 @@ def piece_weights(z: np.ndarray, hi: np.ndarray, w: np.ndarray) -> np.ndarray:
     return np.where(r > 0, a, np.where(d >= 0, 1.0, 0.0))
 
 
+def fold_weight1(u: float, b0: float, h0: float) -> float:
+    """Fold weight of one slot: ``smoothstep((u - b0) / (FOLD h0))`` (``u`` its chart
+    coordinate, ``b0`` the axis start on the centre plane, ``h0`` the first piece's cell):
+    0 on the centre plane, 1 beyond the layer (module docstring)."""
+    if FOLD <= 0:
+        return 1.0
+    t = min(max((u - b0) / (FOLD * h0), 0.0), 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def fold_weights(ch: OrthantChart, u: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """Batch :func:`fold_weight1` of the slots (m, N-1) with coordinates ``u`` on axes
+    ``cols`` (both (m, N-1))."""
+    if FOLD <= 0:
+        return np.ones(u.shape)
+    b0, b1 = ch.breaks[cols, 0], ch.breaks[cols, 1]
+    t = np.clip((u - b0) / (FOLD * (b1 - b0) / ch.cells[cols, 0]), 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
 def piece_variant1(z: float, hi: float, wi: float, L: float, arc: bool):
     """Chart coordinate ``u_j`` and gradient entries ``(g_j, g_i)`` of a box axis's flat
     (``u = z_j``) or arc (``u = hi_j + L atan2(z_j - hi_j, w_i)``) piece, each continued past
@@ -320,6 +384,62 @@ def level_start1(us: float, nq: int) -> int:
     return min(max(1 if k == 1 else k - 1, 0), nq - 4)
 
 
+def level_blend1(us: float, nq: int) -> tuple[int, float] | None:
+    """Level blend at ``us = s (nq - 1)`` (module docstring): None off the layers, else the
+    first level ``lo`` of the stencil left of the switching node (the right one starts at
+    ``lo + 1``) and the right stencil's weight ``smoothstep((us - l + LAM) / (2 LAM))``."""
+    if LAM <= 0 or nq < 5:  # LAM = 0: no level blend; nq < 5: no stencil switch
+        return None
+    lv = math.floor(us + 0.5)
+    if lv <= 0 or lv >= nq - 1 or abs(us - lv) >= LAM:
+        return None
+    lo = level_start1(lv - 0.5, nq)
+    if level_start1(lv + 0.5, nq) == lo:
+        return None
+    t = (us - lv + LAM) / (2.0 * LAM)
+    return lo, t * t * (3.0 - 2.0 * t)
+
+
+def level_blend(us: np.ndarray, nq: int):
+    """Batch :func:`level_blend1`: the rows ``on`` in a layer, their ``lo`` and the blended
+    level-slope rows (len(on), 5) on levels ``lo .. lo + 4`` (d/ds units)."""
+    if LAM <= 0 or nq < 5:
+        return np.zeros(0, int), np.zeros(0, int), np.zeros((0, 5))
+    lv = np.floor(us + 0.5)
+    lo = level_start(lv - 0.5, nq)
+    on = np.flatnonzero((lv > 0) & (lv < nq - 1) & (np.abs(us - lv) < LAM)
+                        & (level_start(lv + 0.5, nq) != lo))
+    lo, u = lo[on], us[on]
+    t = (u - lv[on] + LAM) / (2.0 * LAM)
+    b = (t * t * (3.0 - 2.0 * t))[:, None]
+    D = np.zeros((len(on), 5))
+    D[:, :4] += (1.0 - b) * _weights(u - lo - 1)[1]
+    D[:, 1:] += b * _weights(u - lo - 2)[1]
+    return on, lo, D * (nq - 1)
+
+
+def level_rows1(us: float, nq: int) -> tuple[int, np.ndarray]:
+    """First level and level rows (3, 4) of one point, value, ``d/ds`` and the floor's secant
+    row (:func:`~._slope_floor.secant_row1`) on the stencil of :func:`level_start1`; in a
+    level-blend layer (3, 5) on levels ``lo .. lo + 4``: the value and secant rows of that
+    stencil, the ``d/ds`` row the blend of both stencils' (module docstring)."""
+    iq = level_start1(us, nq)
+    wq, dwq = _weights1(us - iq - 1)
+    sec = secant_row1(us, iq, nq)
+    lb = level_blend1(us, nq)
+    if lb is None:
+        return iq, np.array([wq, [v * (nq - 1) for v in dwq], sec])
+    lo, b = lb
+    R = np.zeros((3, 5))
+    sh = iq - lo
+    R[0, sh:sh + 4], R[2, sh:sh + 4] = wq, sec
+    da, db = _weights1(us - lo - 1)[1], _weights1(us - lo - 2)[1]
+    for c in range(5):
+        R[1, c] = ((1.0 - b) * da[c] if c < 4 else 0.0) + (b * db[c - 1] if c > 0 else 0.0)
+    R[1] *= nq - 1
+    return lo, R
+
+
 def _interp(F: np.ndarray, ch: OrthantChart, face, u, cols, s, deriv: bool = True,
             force: tuple[int, np.ndarray] | None = None):
     """Value (m,), chart derivatives (m, N-1) and ``d/ds`` (m,) of the table ``F``
@@ -340,6 +460,7 @@ def _interp(F: np.ndarray, ch: OrthantChart, face, u, cols, s, deriv: bool = Tru
         idx = idx + (it * (nmax ** (d1 - 1 - t) * nq)).reshape(sh)
         W.append(wt)
         DW.append(dwt)
+    base = idx
     idx = idx[..., None] + np.arange(4)  # level axis last
     blk = F.reshape(-1)[idx]  # (m, 4, ..., 4)
     W.append(wq)
@@ -354,6 +475,14 @@ def _interp(F: np.ndarray, ch: OrthantChart, face, u, cols, s, deriv: bool = Tru
     if not deriv:
         return R[:, 0], None, None
     ders = [R[:, 1 << (d1 - t)] for t in range(d1 + 1)]  # axis t set to its derivative row
+    on, lo, D = level_blend(us, nq)
+    if len(on):  # level-blend layers: d/ds from the blended row on five levels
+        i5 = base[on][..., None] + (lo - iq0[on]).reshape([-1] + [1] * (d1 + 1)) + np.arange(5)
+        Pb = np.einsum("m...a,ma->m...", F.reshape(-1)[i5], D)
+        for w in W[:d1]:
+            Pb = np.einsum("ma...,ma->m...", Pb, w[on])
+        ders[d1] = ders[d1].copy()
+        ders[d1][on] = Pb
     # Gamma_delta end: the level slope floored by the nonnegative-weight reference (_slope_floor)
     P = np.einsum("m...a,ma->m...", blk, secant_rows(us, iq0, nq))
     for w in W[:d1]:
@@ -370,7 +499,9 @@ def face_grad(F: np.ndarray, ch: OrthantChart, z: np.ndarray, face, s, ds_dq, e,
     None for rays) and the one-piece term bit for bit elsewhere."""
     face, u, gu, cols = ch.coords(z, face)
     v1, du, dsv = _interp(F, ch, face, u, cols, s)
-    grad = (dsv * ds_dq)[:, None] * e + sg * np.einsum("mt,mtk->mk", du, gu)
+    fw = fold_weights(ch, u, cols)  # the slot slopes fade to 0 on the centre planes
+    duf = du * fw
+    grad = (dsv * ds_dq)[:, None] * e + sg * np.einsum("mt,mtk->mk", duf, gu)
     if pw is None:
         return face, v1, u, cols, grad
     at = np.take_along_axis(pw, cols, axis=1)
@@ -378,7 +509,7 @@ def face_grad(F: np.ndarray, ch: OrthantChart, z: np.ndarray, face, s, ds_dq, e,
     rows = np.flatnonzero(lay.any(axis=1))
     if len(rows) == 0:
         return face, v1, u, cols, grad
-    terms = du[rows][:, :, None] * gu[rows]  # (m', N-1, N) one-piece terms
+    terms = duf[rows][:, :, None] * gu[rows]  # (m', N-1, N) one-piece terms
     dss = dsv[rows].copy()  # d/ds: plus each blended slot's (other piece - chosen) share
     eb = e[rows].copy()  # e_n: likewise, the other piece's normal (its w_j: 0 or z_j - hi_j)
     for t in range(cols.shape[1]):
@@ -409,7 +540,7 @@ def face_grad(F: np.ndarray, ch: OrthantChart, z: np.ndarray, face, s, ds_dq, e,
         r = np.arange(len(ro))
         term[r, j] = (1.0 - aA) * dF + aA * dA * (ch.L * wi / den)
         term[r, i] = aA * dA * (-ch.L * d / den)
-        terms[on, t] = term
+        terms[on, t] = term * fw[ro, t][:, None]
     grad[rows] = (dss * ds_dq[rows])[:, None] * eb + sg[rows] * terms.sum(axis=1)
     return face, v1, u, cols, grad
 

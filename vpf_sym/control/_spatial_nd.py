@@ -94,8 +94,12 @@ axis within ``|z_j - hi_j| < PIECE |w|``), which makes it continuous across the 
 and the level-slope floor (:mod:`._slope_floor`). Re-run (session 6, load 1-3): VPF
 reaches (error 1.55e-3, no penetration, clearance 0.309, 9-13 s); SPF stalls at rtol 1e-4
 (error 1.49, clearance 0.272, no penetration, 144 s) but at the default rtol 1e-8 still runs
-> 20 min: ``Q_n`` still jumps across the interior level nodes, where the level cubic's stencil
-switches (median 0.56, 90 % 7.3, max 26 deg at 300 crossings; :mod:`._orthant_chart`). Build times
+> 20 min: ``Q_n`` still jumped across the interior level nodes, where the level cubic's stencil
+switches (median 0.56, 90 % 7.3, max 26 deg at 300 crossings), and across the centre planes of
+the fold (median 3.1, max 17 deg). Session 7: both blended (:mod:`._orthant_chart`: ``LAM``,
+``FOLD``; <= 1.7e-6 deg): at the default rtol 1e-8 SPF stalls (error 1.49, clearance 0.272, no
+penetration, 6 s) and VPF reaches (error 1.48e-3, clearance 0.299, 14 s), load ~2 (with the
+level blend alone SPF still ran > 25 min). Build times
 (load 3-8 on 2 cores, compiled N-D BEM): 5-D ellipsoid ~0.5-2 min, 5-D box ~1-4 min
 (mirror solve; 26 s for MIRROR_H[5] = 0.8), 6-D ellipsoid ~0.5-3 min (37 s at load ~1,
 session 5), 6-D box ~2-3 min (114 s at load 1-2.7, 163 s at load 2.2-4.6).
@@ -132,6 +136,8 @@ from vpf_sym.control._orthant_chart import (
     blend_weights,
     end_fade1,
     face_grad,
+    fold_weight1,
+    level_rows1,
     level_start1,
     piece_variant1,
     piece_weight1,
@@ -139,7 +145,7 @@ from vpf_sym.control._orthant_chart import (
     sample1_compiled,
     slot_stencil1,
 )
-from vpf_sym.control._slope_floor import floor_slope1, hat_row1, secant_row1
+from vpf_sym.control._slope_floor import floor_slope1, hat_row1
 from vpf_sym.control._spatial import GRADING, _qlevels, _qmap, _qmap1
 from vpf_sym.control.fields import C_V1N, BandField, FieldSample, NdLac, _NdLacMixin
 from vpf_sym.control.obstacles import Box, Ellipsoid, Region
@@ -263,7 +269,8 @@ class NdSpatialBandField(_NdLacMixin, BandField):
 
     def _face_slots(self, i: int, w: list, y: list):
         """Face ``i``'s slot slices, slot weight rows (value, d/du) and chart gradients
-        ``G`` (N - 1 lists of N) at one point with face weights ``w`` (boxes: ``y``)."""
+        ``G`` (N - 1 lists of N, times the slot's fold weight) at one point with face weights
+        ``w`` (boxes: ``y``)."""
         c, hi, S, br, cells = self._lists()[:5]
         n, box, L = self.dim, self.chart.kind == "box", self.chart.L
         wi = max(w[i], 1e-300)
@@ -285,7 +292,8 @@ class NdSpatialBandField(_NdLacMixin, BandField):
             start, wt, dwt = slot_stencil1(br[j], cells[j], u)
             sl.append(slice(start, start + 4))
             W2.append(np.array([wt, dwt]))
-            G.append(g)
+            fw = fold_weight1(u, br[j][0], (br[j][1] - br[j][0]) / cells[j][0])
+            G.append(g if fw == 1.0 else [v * fw for v in g])  # fold: the slope fades to 0
         return sl, W2, G
 
     def _face_eval(self, i: int, w: list, y: list, z: list, pw: list | None, iq: int,
@@ -295,7 +303,7 @@ class NdSpatialBandField(_NdLacMixin, BandField):
         blend of the two pieces' terms (:func:`~._orthant_chart.face_grad`)."""
         F1, n = self._lists()[5], self.dim
         sl, W2, G = self._face_slots(i, w, y)
-        R = _floored(F1[tuple(sl) + (slice(iq, iq + 4),)], W2, Wq)
+        R = _floored(F1[tuple(sl) + (slice(iq, iq + Wq.shape[1]),)], W2, Wq)
         grad = self._face_grad(R, ds_dq, e, G, sg)
         lay = [] if pw is None else [t for t in range(n - 1)
                                      if 0.0 < pw[t if t < i else t + 1] < 1.0]
@@ -311,7 +319,7 @@ class NdSpatialBandField(_NdLacMixin, BandField):
                 start, wt, dwt = slot_stencil1(br[j], cells[j], uo, 0 if arc else 1)
                 slo, W2o = list(sl), list(W2)
                 slo[t + 1], W2o[t] = slice(start, start + 4), np.array([wt, dwt])
-                Ro = _floored(F1[tuple(slo) + (slice(iq, iq + 4),)], W2o, Wq)
+                Ro = _floored(F1[tuple(slo) + (slice(iq, iq + Wq.shape[1]),)], W2o, Wq)
                 other, prim = float(Ro[1 << (n - 1 - t)]), float(R[1 << (n - 1 - t)])
                 dA, dF = (prim, other) if arc else (other, prim)
                 _, gj, gi = piece_variant1(z[j], hi[j], wi, L, True)
@@ -326,7 +334,8 @@ class NdSpatialBandField(_NdLacMixin, BandField):
                 g = [0.0] * n
                 g[j] = (1.0 - aA) * dF + aA * dA * gj
                 g[i] = aA * dA * gi
-                terms[t] = np.asarray(g)
+                fw = fold_weight1(z[j], br[j][0], (br[j][1] - br[j][0]) / cells[j][0])
+                terms[t] = np.asarray(g) * fw
             grad = (dss * ds_dq) * eb + sum(terms) * np.asarray(sg)
         return float(R[0]), grad, sl, W2
 
@@ -363,9 +372,7 @@ class NdSpatialBandField(_NdLacMixin, BandField):
         s, ds_dq = _qmap1(q, 0.0, self.delta, self.kappa1)
         nq = F1.shape[-1]
         us = s * (nq - 1)
-        iq = level_start1(us, nq)
-        wq, dwq = _weights1(us - iq - 1)
-        Wq = np.array([wq, [v * (nq - 1) for v in dwq], secant_row1(us, iq, nq)])
+        iq, Wq = level_rows1(us, nq)  # (3, 5) on levels iq .. iq + 4 in a level-blend layer
         pw = None
         if box:  # piece breaks: arc weights per axis (_orthant_chart.piece_weights)
             r = math.sqrt(sum(v * v for v in w))

@@ -28,7 +28,11 @@ Mirrors, operation for operation, ``NdSpatialBandField._sample1`` (the single-po
   of every face and piece contraction floored as :mod:`~vpf_sym.control._slope_floor` (the
   secant row a third level weight row of each lookup, the reference contracted with the hat
   rows of the slot weights, the C1 max by ``if_else`` on ``|d| >= eps`` with both branches
-  finite; 4-D embedded graph 53k -> 74k instructions), ``Q_n = -grad / |grad|`` and the N-D
+  finite; 4-D embedded graph 53k -> 74k instructions), the level blend of
+  :func:`~vpf_sym.control._orthant_chart.level_blend1` (:func:`_level_rows`: the blended
+  ``d/ds`` row split into the stencil's four levels and a fifth term ``F[ex] dx``, one more
+  gathered entry per node in the lean export), the fold weight of each slot near a centre
+  plane (:func:`_fold`), ``Q_n = -grad / |grad|`` and the N-D
   LAC
   (:func:`~vpf_sym.control._sx_fields.nd_lac`, foot point along ``Q_n`` as the numeric
   ``_lac_eval``).
@@ -48,7 +52,13 @@ instead recorded: each stencil's ``4^N`` flat table indices ``(node n_q + iq + c
 expressions of the state and the entries a fresh SX symbol ``vals``; the exporter evaluates
 the indices, gathers ``table[index]`` from a table *input* (CasADi MX parametric indexing, the
 data passed by pointer) and feeds ``vals``. The arithmetic after the lookup is unchanged, so
-the exported values equal the embedded twin's.
+the exported values equal the embedded twin's (at N >= ``LEAN_DIM`` the embedded twin adds the
+level blend's fifth term after the 4-level sum as the lean one does: bit for bit the same).
+The node indices share their prefixes (:func:`_flat_nodes`; the last slot's ``nq`` and ``iq``
+folded into its four offsets), which pays for the fifth entry: lean 5-D export of
+``tests/validation/export/test_export_spatial_nd5.py``, C file 9.02 MB before the level
+blend, 9.07 MB with it (one 5-D box field sample: law 225k -> 251k SX instructions,
+indices 128k -> 80k; the embedded 4-D box twin 74k -> 68k).
 """
 
 from __future__ import annotations
@@ -62,7 +72,7 @@ from types import SimpleNamespace
 import casadi as ca
 import numpy as np
 
-from vpf_sym.control._orthant_chart import BLEND, PIECE, PIECE_END
+from vpf_sym.control._orthant_chart import BLEND, FOLD, LAM, PIECE, PIECE_END
 from vpf_sym.control._slope_floor import FLOOR, FLOOR_EPS
 from vpf_sym.control._sx_fields import (
     SymbolicUnsupportedError,
@@ -165,23 +175,44 @@ class _NdTable:
         grid = [np.arange(self.nf * self.nnode, dtype=float)]
         self.col = ca.interpolant(name, "linear", grid, vals)
 
-    def level_rows(self, face, starts: list, iq, weights: list) -> list:
+    def level_rows(self, face, starts: list, iq, weights: list, extra=None) -> list:
         """``{node: [sum_c F[face, node, iq + c] w[c] for w in weights]}`` over the ``4^(N-1)``
-        stencil nodes, in C order of the slot offsets (the level axis contracted first)."""
-        d1, nq = len(starts), self.nq
+        stencil nodes, in C order of the slot offsets (the level axis contracted first);
+        ``extra = (ex, dx)`` (the level blend, :func:`_level_rows`): ``F[face, node, ex] dx``
+        in the second row's entry, for N >= ``LEAN_DIM`` added after the 4-level sum as the
+        lean export does (:class:`_GatherTable`; bit for bit the same there), below merged
+        into that row's spread weights (the same to rounding, at no cost per node)."""
+        nq = self.nq
         # the 4 stencil weights spread over the nq levels once (``full[b] = w[b - iq]``, exact
         # zeros elsewhere): each node is then one nq-term dot product, equal bit for bit to the
         # 4-term one of the picked levels (the zero terms add exactly), with no per-node
         # if_else chains (4x fewer instructions per node)
         full = [[_level_weight(iq, b, w, nq) for b in range(nq)] for w in weights]
+        split = extra is not None and self.nf >= LEAN_DIM
+        if extra is not None:  # dx spread onto level ex (exact zeros elsewhere)
+            hot = [ca.if_else(extra[0] == float(b), extra[1], 0.0) for b in range(nq)]
+            if not split:  # one nq-term dot with the five nonzero weights (no extra cost)
+                full[1] = [full[1][b] + hot[b] for b in range(nq)]
         out = []
-        for offs in np.ndindex(*(4,) * d1):
-            flat = face
-            for t in range(d1):
-                flat = flat * self.nmax + (starts[t] + float(offs[t]))
+        for flat in _flat_nodes(face, starts, self.nmax):
             col = self.col(flat)
-            out.append([_dot_n([col[b] for b in range(nq)], f) for f in full])
+            cs = [col[b] for b in range(nq)]
+            row = [_dot_n(cs, f) for f in full]
+            if split:  # + F[.., ex] dx exactly (a dot with one nonzero): the lean export's
+                row[1] = row[1] + _dot_n(cs, hot)  # sum, bit for bit (1/3 more per node)
+            out.append(row)
         return out
+
+
+def _flat_nodes(face, starts: list, nmax: int) -> list:
+    """Flat spatial indices ``((face n + s_0 + a_0) n + s_1 + a_1) ...`` of the ``4^(N-1)``
+    stencil nodes in C order of the offsets ``a`` (the last fastest), each prefix built once
+    (the same operations as per node: the same exact integers, ~3x fewer instructions)."""
+    flats = [face]
+    for st in starts:
+        sv = [st + float(a) for a in range(4)]
+        flats = [f * nmax + v for f in flats for v in sv]
+    return flats
 
 
 def _level_weight(iq, b: int, w: list, nq: int):
@@ -208,17 +239,25 @@ class _GatherTable:
         self.nf, self.nnode, self.nq = F.shape
         self.nmax, self.name, self.F, self.sink = nmax, name, F, sink
 
-    def level_rows(self, face, starts: list, iq, weights: list) -> list:
+    def level_rows(self, face, starts: list, iq, weights: list, extra=None) -> list:
         d1 = len(starts)
-        vals = ca.SX.sym(f"{self.name}_{len(self.sink)}", 4 ** (d1 + 1))
+        nl = 4 if extra is None else 5  # entries per node: the stencil's levels (+ level ex)
+        vals = ca.SX.sym(f"{self.name}_{len(self.sink)}", nl * 4**d1)
         idx, out = [], []
-        for k, offs in enumerate(np.ndindex(*(4,) * d1)):
-            flat = face
-            for t in range(d1):
-                flat = flat * self.nmax + (starts[t] + float(offs[t]))
-            base = flat * self.nq + iq
+        if extra is not None:
+            dex = extra[0] - iq  # the extra level's offset from the stencil's first
+        # flat table index of each node's first stencil level: the last slot's nq and iq
+        # folded into its four offsets (exact integers: the same values, fewer instructions)
+        tail = [(starts[-1] + float(a)) * self.nq + iq for a in range(4)]
+        step = float(self.nmax * self.nq)
+        heads = _flat_nodes(face, starts[:-1], self.nmax)
+        for k, base in enumerate([h * step + v for h in heads for v in tail]):
             idx += [base + float(c) for c in range(4)]
-            out.append([_dot([vals[4 * k + c] for c in range(4)], w) for w in weights])
+            row = [_dot([vals[nl * k + c] for c in range(4)], w) for w in weights]
+            if extra is not None:
+                idx.append(base + dex)
+                row[1] = row[1] + vals[nl * k + 4] * extra[1]
+            out.append(row)
         self.sink.append(Gathered(self.name, self.F, ca.vertcat(*idx), vals))
         return out
 
@@ -268,6 +307,34 @@ def _secant_row(us, iq, nq: int) -> list:
     return out
 
 
+def _level_rows(us, iq, nq: int) -> tuple:
+    """The ``V1n`` level rows (value, ``d/ds``, secant) on the stencil ``iq .. iq + 3`` and the
+    level blend's fifth term ``(ex, dx)`` (None when off: ``LAM = 0`` or ``nq < 5``): in a
+    layer the ``d/ds`` row of ``_orthant_chart.level_rows1`` split into its four entries on
+    the stencil's levels and ``dx`` at level ``ex`` (``iq + 4`` or ``iq - 1``, the other
+    stencil's end); off the layers ``ex = iq``, ``dx = 0`` (adds an exact zero), so the rows
+    and the lean export's gathered entries (:class:`_GatherTable`: one more per node) are the
+    old ones there."""
+    wq, dwq = _weights1(us - iq - 1)
+    rows = [wq, [v * (nq - 1) for v in dwq], _secant_row(us, iq, nq)]
+    if LAM <= 0 or nq < 5:
+        return rows, None
+    lv = ca.floor(us + 0.5)
+    left = _level_start(lv - 0.5, nq)
+    on = ca.logic_and(ca.logic_and(lv > 0, lv < nq - 1.0), ca.fabs(us - lv) < LAM)
+    on = ca.logic_and(on, _level_start(lv + 0.5, nq) != left)
+    right = iq - left > 0.5  # the chosen stencil is the right one: levels left + 1 .. left + 4
+    t = clip((us - lv + LAM) / (2.0 * LAM), 0.0, 1.0)
+    b = t * t * (3.0 - 2.0 * t)
+    da, db = _weights1(us - left - 1)[1], _weights1(us - left - 2)[1]
+    mix = [(((1.0 - b) * da[c] if c < 4 else 0.0) + (b * db[c - 1] if c > 0 else 0.0))
+           * (nq - 1) for c in range(5)]  # on levels left .. left + 4
+    rows[1] = [ca.if_else(on, ca.if_else(right, mix[c + 1], mix[c]), rows[1][c])
+               for c in range(4)]
+    ex = ca.if_else(on, ca.if_else(right, iq - 1.0, iq + 4.0), iq)
+    return rows, (ex, ca.if_else(on, ca.if_else(right, mix[0], mix[4]), 0.0))
+
+
 def _hat_row(ws: list) -> list:
     """SX :func:`~vpf_sym.control._slope_floor.hat_row1` of one slot's cubic weights."""
     up = clip(ws[2] + 2.0 * ws[3] - ws[0], -1.0, 2.0)
@@ -308,6 +375,9 @@ def _face_slots(i, box, w, y, S, L, br, cells):
     for t in range(n - 1):
         up = i <= t  # slot t holds axis t + 1 from the face axis on
         u_t, gj, gi = (ca.if_else(up, per_axis[t + 1][r], per_axis[t][r]) for r in range(3))
+        if FOLD > 0:  # fold: the slot slope fades to 0 on the centre plane
+            fw = ca.if_else(up, _fold(u_t, br[t + 1], cells[t + 1]), _fold(u_t, br[t], cells[t]))
+            gj, gi = gj * fw, gi * fw
         j_t = ca.if_else(up, float(t + 1), float(t))
         G.append([ca.if_else(j_t == k, gj, ca.if_else(i == k, gi, 0.0)) for k in range(n)])
         st, ws, dws = _slot_stencil(br, cells, up, t, u_t)
@@ -315,6 +385,13 @@ def _face_slots(i, box, w, y, S, L, br, cells):
         W.append(ws)
         dW.append(dws)
     return starts, W, dW, G
+
+
+def _fold(u, b: list, cl: list):
+    """SX :func:`~vpf_sym.control._orthant_chart.fold_weight1` on an axis with breaks ``b``
+    and cells ``cl``."""
+    tf = clip((u - b[0]) / (FOLD * (b[1] - b[0]) / cl[0]), 0.0, 1.0)
+    return tf * tf * (3.0 - 2.0 * tf)
 
 
 def piece_weights(z: list, hi: list, w: list) -> list:
@@ -350,15 +427,15 @@ def _other_piece(b: list, cl: list, z, hi: float, wi, L: float):
     return start, ws, dws
 
 
-def _face_grad(k: int, box, w, y, S, L, br, cells, sg, e, ds_dq, table, iq, wrows, z, hi, pw,
-               s):
+def _face_grad(k: int, box, w, y, S, L, br, cells, sg, e, ds_dq, table, iq, wrows, lext, z,
+               hi, pw, s):
     """Face ``k``'s ``V1n`` and ``grad V1n`` (N list), as ``_sample1``'s ``_face_eval``
     (boxes: each slot's term blended over the two pieces in its axis's piece-break layer,
     one more lookup per slot)."""
     n = len(w)
     i = ca.SX(float(k))
     starts, W, dW, G = _face_slots(i, box, w, y, S, L, br, cells)
-    rows = table.level_rows(i, starts, iq, wrows)
+    rows = table.level_rows(i, starts, iq, wrows, lext)
     v1, der, dsv = _contract(rows, W, dW)
     dsv = _floored(dsv, rows, W, 2)  # the Gamma_delta end (_slope_floor)
     k0 = dsv * ds_dq
@@ -382,7 +459,7 @@ def _face_grad(k: int, box, w, y, S, L, br, cells, sg, e, ds_dq, table, iq, wrow
         lay = ca.logic_and(a > 0, a < 1)
         anylay = ca.logic_or(anylay, lay)
         st, ws, dws = _other_piece(br[j], cells[j], z[j], hi[j], wi, L)
-        rows_o = table.level_rows(i, starts[:t] + [st] + starts[t + 1:], iq, wrows)
+        rows_o = table.level_rows(i, starts[:t] + [st] + starts[t + 1:], iq, wrows, lext)
         other = _contract(rows_o, W[:t] + [dws] + W[t + 1:], None)[0]
         ds_o = _contract([r[1:] for r in rows_o], W[:t] + [ws] + W[t + 1:], None)[0]
         ds_o = _floored(ds_o, rows_o, W[:t] + [ws] + W[t + 1:], 2)
@@ -401,6 +478,9 @@ def _face_grad(k: int, box, w, y, S, L, br, cells, sg, e, ds_dq, table, iq, wrow
         den = d * d + wi * wi
         tj = (1.0 - a) * dF + a * dA * (L * wi / den)
         ti = a * dA * (-L * d / den)
+        if FOLD > 0:  # the slot's fold weight (u = z_j on the flat side)
+            fw = _fold(z[j], br[j], cells[j])
+            tj, ti = tj * fw, ti * fw
         terms[t] = [ca.if_else(lay, tj if kk == j else ti if kk == k else 0.0, terms[t][kk])
                     for kk in range(n)]
     for kk in range(n):
@@ -460,10 +540,9 @@ def nd_spatial_sample(fld, x, tag: str) -> SimpleNamespace:
     nq = t1.nq
     us = s * (nq - 1)
     iq = _level_start(us, nq)
-    wq, dwq = _weights1(us - iq - 1)
-    wrows = [wq, [v * (nq - 1) for v in dwq], _secant_row(us, iq, nq)]
+    wrows, lext = _level_rows(us, iq, nq)  # lext: the level blend's fifth term
     pw = piece_weights(z, hi, w) if box and PIECE > 0 else None
-    geo = (box, w, y, S, L, br, cells, sg, e, ds_dq, t1, iq, wrows, z, hi, pw, s)
+    geo = (box, w, y, S, L, br, cells, sg, e, ds_dq, t1, iq, wrows, lext, z, hi, pw, s)
     # face seams: partition of unity over the faces (_orthant_chart.blend_weights). Each face
     # k is a constant here (its slot axes known, one table lookup each); the chosen face's
     # value and gradient are picked from them (the same arithmetic as the numeric paths'

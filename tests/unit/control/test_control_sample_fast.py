@@ -15,7 +15,12 @@ exactly, beyond the band), box coordinates exactly on the break between the flat
 piece, points in a face-seam layer and piece-break layers at once (boxes: one tangent
 coordinate near its chart end, one or two others within the layer ``|z_j - hi_j| < PIECE |w|``
 of their flat/arc break, either side: the piece blend of ``_orthant_chart.face_grad`` inside
-the face blend; there the batch path is compared too), and points inside the obstacle.
+the face blend; there the batch path is compared too), points within the fold layer of a
+centre plane (``_orthant_chart.fold_weights``), points in a level-blend layer, a
+face-seam layer and (boxes) a piece-break layer at once (``|us - l| < LAM`` of an interior level
+node ``l`` where the level stencil switches: the level blend of ``_orthant_chart.level_blend``
+in every face and piece contraction; the batch path is compared too), and points inside the
+obstacle.
 """
 
 from __future__ import annotations
@@ -152,6 +157,30 @@ def _points(fld, rng) -> dict[str, np.ndarray]:
                 u[r] = ch.breaks[cols[r], 1] + rng.uniform(-0.8, 0.8) * O.PIECE * fld.rho
             both.append(ch.points(i, u[None], float(rng.uniform(0.02, 0.98)) * DELTA)[0])
         pts["both layers"] = c + rng.choice([-1.0, 1.0], size=(24, n)) * (np.array(both) - c)
+    nq = fld.F1.shape[-1]
+    sw = [lv for lv in range(1, nq - 1)
+          if O.level_start1(lv - 0.5, nq) != O.level_start1(lv + 0.5, nq)]
+    lev = []  # level-blend layer + face-seam layer (+ a piece-break layer, boxes)
+    for k in range(24):
+        i = int(rng.integers(n))
+        cols = [j for j in range(n) if j != i]
+        u = np.array([rng.uniform(ch.breaks[j, 0], ch.breaks[j, 2]) for j in cols])
+        t = k % (n - 1)
+        b = ch.breaks[cols[t]]
+        u[t] = b[2] - 0.002 * rng.uniform() * (b[2] - b[1])
+        if fld.chart.kind == "box":
+            r = (t + 1 + k % (n - 2)) % (n - 1)
+            u[r] = ch.breaks[cols[r], 1] + rng.uniform(-0.8, 0.8) * O.PIECE * fld.rho
+        us = sw[k % len(sw)] + rng.uniform(-0.9, 0.9) * O.LAM
+        q = fld.kappa1 * np.expm1(us / (nq - 1) * np.log1p(DELTA / fld.kappa1))
+        lev.append(ch.points(i, u[None], float(q))[0])
+    pts["level layers"] = c + rng.choice([-1.0, 1.0], size=(24, n)) * (np.array(lev) - c)
+    fold = _levels(fld, rng.uniform(0.05, 0.95, 30) * DELTA, rng)  # fold layers: within FOLD
+    for k, p in enumerate(fold):  # first-piece cells of a centre plane (one or two axes)
+        for j in rng.permutation(n)[: 1 + k % 2]:
+            h0 = (ch.breaks[j, 1] - ch.breaks[j, 0]) / ch.cells[j, 0]
+            p[j] = c[j] + rng.choice([-1.0, 1.0]) * rng.uniform(0.0, O.FOLD * h0)
+    pts["fold layers"] = fold
     return pts
 
 
@@ -183,10 +212,18 @@ def test_compiled_sample_equals_python_path(field, lac):
                 assert np.shape(a) == np.shape(b), f"{nm} shape at {kind}"
                 err = _rel(a, b)
                 assert err <= FAST_TOL, f"{nm} at {kind} point {x}: {a} vs {b} ({err:.2e})"
-        if kind == "both layers":  # the batch path's piece and face blends
+        if kind in ("both layers", "level layers"):  # the batch path's blends
             z = c0 + np.abs(xs - c0)
-            a = O.piece_weights(z, fld.chart.hi, fld.chart.weights(z))
-            assert np.all(np.any((a > 0) & (a < 1), axis=1)), "points off the piece layers"
+            w = fld.chart.weights(z)
+            if fld.chart.kind == "box":
+                a = O.piece_weights(z, fld.chart.hi, w)
+                assert np.all(np.any((a > 0) & (a < 1), axis=1)), "points off the piece layers"
+            if kind == "level layers":
+                assert np.all(O.blend_weights(w, np.argmax(w, axis=1)).sum(axis=1) > 1.0)
+                nq = fld.F1.shape[-1]
+                q = fld.region.closest(xs)[0] - fld.rho
+                us = S._qmap(q, 0.0, DELTA, fld.kappa1)[0] * (nq - 1)
+                assert len(O.level_blend(us, nq)[0]) == len(xs), "points off the level layers"
             batch = fld.sample(xs).Qn
             for x, b in zip(xs, batch, strict=True):
                 assert _rel(b, fld._sample1(x[None]).Qn[0]) <= BATCH_TOL, f"batch at {x}"
