@@ -22,8 +22,8 @@ N-D table fields (N = 5, 6, ``--nd-sample``, also in the full run): time per sin
 ``sample`` (the compiled kernel ``_jit_orthant.sample1`` and the Python path
 ``NdSpatialBandField._sample1`` it replaced) and per ``u(q, dq)`` for a 5-D box (a 5-DOF point
 mass, joint space ``R^5``), a 6-D ellipsoid and the 6-D ur5 box (ur5 joint space, the
-``UR5_BOX6`` scenario), mode vpf with the default gains. Their tables are filled from an exact
-stand-in field (``C exp(-3 q_n / delta)``; the sparse fill of ``SPARSE[N]`` and the chart of
+built-in ``ur5-box`` scenario), mode vpf with the default gains. Their tables are filled from an
+exact stand-in field (``C exp(-3 q_n / delta)``; the sparse fill of ``SPARSE[N]`` and the chart of
 the real build): the evaluation does not depend on the values, and the real builds take
 minutes. Measured (session 5, load 3.0-3.2): sample 12.7 / 16.2 / 26.6 us compiled against
 151 / 269 / 191 us in Python; ``u`` in the band 81 / 68 / 75 us (49-57 us at load 2.9 in an
@@ -227,33 +227,20 @@ def _nd_table(dims: list[int]) -> None:
                   f"{ae.mean():.2f} |")
 
 
-UR5_BOX6 = {  # ur5-ball.toml with the ball replaced by a box of sides 0.4 on the PD path
-    "name": "ur5-box6", "robot": "ur5", "space": "joint",
-    "start": [2.0, -0.75, 0.75, -1.5, -1.5, 0.0],
-    "target": [0.0, -1.0, 1.0, -1.5, -1.5, 0.0],
-    "pd": {"kp": [0.5, 2.5, 2.5, 2.5, 2.5, 2.5], "kd": [5.0, 5.0, 5.0, 1.0, 1.0, 1.0],
-           "gravity_compensation": True},
-    "steering": {"mode": "vpf", "gains": "default"},
-    "obstacles": [{"name": "box6", "shape": "box", "lower": [0.8, -1.2, 0.8, -1.7, -1.7, -0.2],
-                   "upper": [1.2, -0.8, 1.2, -1.3, -1.3, 0.2], "band": 0.3}],
-    "sim": {"duration": 60.0, "target_tolerance": 0.05},
-}
-
-
 def _nd6_loop(pickle_in: str | None, pickle_out: str | None) -> None:
     """The harmonic 6-D box field (mirror solve) in the controller: ``u_l`` zero outside the
     band, faded at ``Gamma_delta``, ``Q_n . Q_t``, ``Q_n = e_n`` on Gamma; then the ur5
-    closed loop (``UR5_BOX6``) with modes vpf and spf. ``pickle_in``: reuse a field pickled
+    closed loop (built-in ``ur5-box``) with modes vpf and spf. ``pickle_in``: reuse a field pickled
     by an earlier ``pickle_out`` run (the build takes minutes)."""
     import dataclasses
     import pickle
 
     from vpf_sym.control import bands, build_controller
     from vpf_sym.scenario.check import check_scenario
-    from vpf_sym.scenario.load import scenario_from_dict
+    from vpf_sym.scenario.load import load_scenario
     from vpf_sym.sim import simulate
 
-    sc = scenario_from_dict(UR5_BOX6)
+    sc = load_scenario("ur5-box", check=False)
     robot = check_scenario(sc)
     obs = sc.obstacles[0]
     key = bands._key(obs, 6, "harmonic")
@@ -307,12 +294,6 @@ def _nd6_loop(pickle_in: str | None, pickle_out: str | None) -> None:
     print("|---|---|---|---|---|---|---|")
     for mode in ("vpf", "spf"):
         scm = dataclasses.replace(sc, steering=dataclasses.replace(sc.steering, mode=mode))
-        if mode == "spf":  # the stall sits where the table's Q_n jumps across interior level
-            # nodes (the level stencils switch: median 0.56, max 26 deg; face seams and piece
-            # breaks are blended since session 6): at rtol 1e-8 DOP853 chatters for > 20 min
-            # (stopped twice); 1e-4 takes 80-144 s
-            scm = dataclasses.replace(scm, sim=dataclasses.replace(scm.sim, rtol=1e-4,
-                                                                   atol=1e-6))
         t = time.perf_counter()
         res = simulate(scm, robot=robot, controller=build_controller(scm, robot))
         m = res.metrics
@@ -498,11 +479,9 @@ def _point5_urdf(folder) -> str:
 
 def _nd_sample_cases(folder):
     """(name, controller, q in the band, q outside) of the N = 5, 6 table fields."""
-    import copy
-
     from vpf_sym.control import bands, build_controller
     from vpf_sym.scenario.check import check_scenario
-    from vpf_sym.scenario.load import scenario_from_dict
+    from vpf_sym.scenario.load import load_scenario, scenario_from_dict, scenario_to_dict
 
     box5 = {"robot": _point5_urdf(folder), "space": "joint", "start": [-0.8, 0.05, 0.0, 0.02, 0.0],
             "target": [0.8, 0.0, 0.0, 0.0, 0.0],
@@ -510,12 +489,13 @@ def _nd_sample_cases(folder):
             "steering": {"mode": "vpf", "gains": "default"},
             "obstacles": [{"name": "box5", "shape": "box", "lower": [-0.15] * 5,
                            "upper": [0.15, 0.2, 0.1, 0.15, 0.25], "band": 0.3}]}
-    ell6 = copy.deepcopy(UR5_BOX6)
+    box6 = scenario_to_dict(load_scenario("ur5-box", check=False))
+    ell6 = dict(box6, name="ur5-egg6")
     ell6["obstacles"] = [{"name": "egg6", "shape": "ellipsoid",
                           "center": [1.0, -1.0, 1.0, -1.5, -1.5, 0.0],
                           "semi_axes": [0.3, 0.35, 0.3, 0.32, 0.33, 0.35], "band": 0.3}]
     for name, d in (("5-D box, point mass, joint R^5", box5),
-                    ("6-D ellipsoid, ur5 joint", ell6), ("6-D box, ur5 joint", UR5_BOX6)):
+                    ("6-D ellipsoid, ur5 joint", ell6), ("6-D box, ur5 joint", box6)):
         sc = scenario_from_dict(d)
         robot = check_scenario(sc)
         obs = sc.obstacles[0]

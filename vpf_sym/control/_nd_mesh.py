@@ -55,17 +55,13 @@ MIRROR_H = {5: 0.5, 6: 0.8}  # boxes N = 5, 6: mirror solve, patches across the 
 MIRROR_MAX_PATCHES = {5: 1500, 6: 500}  # mirror solve: unknown patches per surface beyond
 # which bands.py keeps the fallback (the assembly grows with its square and the number of
 # images: 6-D 1458 patches ~50x the 192 case; 5-D 513 patches: solve 16 s)
-MIRROR_DEFAULT = {5: True, 6: False}  # mirrored boxes harmonic by default (bands.py)? N = 6
-# not yet: the ur5 box build passes every check of build_nd_field (decrease, end slopes,
-# capacity bracket) in 114-163 s (sparse level 4, value-only mirror sums: _spatial_nd
-# docstring); its Q_n is now continuous across the face seams and piece breaks (blends,
-# <= 3.8e-6 deg) and points outward (Q_n . e_n > 0 at 20,000 points at each of q / delta = 1,
-# 0.97, 0.9, 0.8, 0.6, 0.4: _slope_floor; it pointed inward at 243 / 141 of them on
-# Gamma_delta / at 0.8 delta), and in the ur5 loop VPF reaches and SPF stalls at rtol 1e-4,
-# but Q_n still jumps across the interior level nodes (level-stencil switches: median 0.56,
-# 90 % 7.3, max 26 deg) and SPF at the default rtol 1e-8 chatters for > 20 min (session 6):
-# the distance field (Q_n = e_n, continuous) stays the default. build_nd_field builds it on
-# request
+MIRROR_DEFAULT = {5: True, 6: True}  # mirrored boxes harmonic by default (bands.py). N = 6
+# since session 7: the ur5 box build passes every check of build_nd_field (decrease, end slopes,
+# capacity bracket) in ~2.5 min (sparse level 4, value-only mirror sums: _spatial_nd docstring),
+# and its Q_n is continuous (<= 3.8e-6 deg) across the face seams, piece breaks, switching level
+# nodes and the fold's centre planes (_orthant_chart: BLEND, PIECE, LAM, FOLD) and points outward
+# (_slope_floor); in the ur5 loop at the default rtol 1e-8 VPF reaches and SPF stalls. Before the
+# level blend and fold fade the SPF chattered on those jumps for > 25 min.
 
 
 def mirrored(region: Region) -> bool:

@@ -45,8 +45,8 @@ patches per surface for the benchmark box, patches across the edges). Until sess
 carried 0.8x the rigorous capacity lower bound (flux 1.35 C < 1.66 C, :mod:`._capacity`), so
 its V1n was ~25 % weak across the band; the mirror solve gives 1.96-2.00 (P1 mirror: 2.06).
 Every box build now checks the table's flux against those bounds (:func:`_check_capacity`).
-6-D boxes (built on request; not by default, ``_nd_mesh.MIRROR_DEFAULT[6]``: Q_n jumps at
-the chart seams, see there): mirror solve of :mod:`vpf_sym.bem._mirror`
+6-D boxes (harmonic by default since session 7, ``_nd_mesh.MIRROR_DEFAULT[6]``, once Q_n was
+continuous across the level nodes and centre planes too): mirror solve of :mod:`vpf_sym.bem._mirror`
 (192 orthant patches per surface for the ur5 box, patches across the edges), uniform V1n
 levels from 0.2 delta (``NQ_MIRROR``: the P0 near field is not trusted closer, the Gamma level
 is the exact Dirichlet value), sparse level 4 (``SPARSE_MIRROR``), table values by the

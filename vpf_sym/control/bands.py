@@ -22,10 +22,8 @@ not depend on the choice. N = 4, 5 boxes and N = 4, 5, 6 ellipsoids get the BEM 
 are filled from a sparse grid of BEM evaluations, :mod:`~vpf_sym.control._sparse_table`).
 Build times on the loaded 2-core test machine: N = 4 ~1-2 min, N = 5 ellipsoid ~0.5-2 min,
 N = 5 box ~1-2 min (mirror-symmetric BEM, :mod:`~vpf_sym.control._nd_mesh`), N = 6 ellipsoid
-~0.5-3 min. 6-D boxes: the mirror-symmetric build passes its checks in ~2 min, but its Q_n
-jumps at the chart seams (``_nd_mesh.MIRROR_DEFAULT[6]`` off), so they fall back. A box whose
-mesh exceeds the
-budget (``_nd_mesh.within_budget``: a band narrow for the box) and N > 6
+~0.5-3 min, N = 6 box ~2.5 min (mirror-symmetric BEM; ``_nd_mesh.MIRROR_DEFAULT``). A box
+whose mesh exceeds the budget (``_nd_mesh.within_budget``: a band narrow for the box) and N > 6
 (``_spatial_nd.MAX_DIM``) boxes and ellipsoids have no harmonic
 field: with ``"harmonic"`` they fall back to the distance-based field with a
 :class:`FieldFallbackWarning` (an error would make every such scenario fail by default; the
@@ -67,8 +65,7 @@ FILLET = 2.0  # reentrant-corner fillet radius / delta (> 1: chart covers the ba
 
 FIELD_KINDS = ("harmonic", "distance")  # values of the scenario key [steering] fields
 
-NO_HARMONIC_ND = (f"harmonic fields of N > {ND_MAX_DIM} boxes/ellipsoids, of 6-D boxes (Q_n "
-                  "not yet continuous across the table's chart seams), or of boxes needing "
+NO_HARMONIC_ND = (f"harmonic fields of N > {ND_MAX_DIM} boxes/ellipsoids, or of boxes needing "
                   f"more BEM patches per surface than the budget ({ND_MAX_PATCHES}; mirrored "
                   "5-D/6-D boxes: _nd_mesh.MIRROR_MAX_PATCHES; a band narrow for the box) "
                   "are not built: distance-based")
@@ -77,8 +74,7 @@ FIELD_CACHE: dict[tuple, BandField] = {}
 
 
 class FieldFallbackWarning(UserWarning):
-    """Harmonic fields were asked for where none are built (N > 6, 6-D boxes, or meshes over
-    budget)."""
+    """Harmonic fields were asked for where none are built (N > 6, or meshes over budget)."""
 
 
 def clear_cache() -> None:

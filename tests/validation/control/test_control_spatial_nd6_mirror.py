@@ -3,18 +3,20 @@
 A full 6-D harmonic box build (two mirror solves and ~31,000 image-summed BEM evaluations,
 ~3 min) is beyond the test budget; it runs in ``benchmarks/bench_control.py --nd 6`` (accuracy
 against a direct evaluation) and ``--nd6-loop`` (controller checks and the ur5 closed loop).
-6-D boxes are not harmonic by default (``_nd_mesh.MIRROR_DEFAULT[6]`` is off: their tables'
-Q_n jumps across interior level nodes, where the level stencils switch); should it be
-switched on, every test that puts one in a controller
-must still choose explicitly: ``fields = "distance"`` or a stand-in field in the cache
-(``test_control_spatial_nd6.py`` makes a build there fail loudly). The mirror
+6-D boxes are harmonic by default (``_nd_mesh.MIRROR_DEFAULT[6]``, since their tables' Q_n is
+continuous); every test that puts one in a controller must therefore choose explicitly:
+``fields = "distance"`` or a stand-in field in the cache (``test_control_spatial_nd6.py`` makes a
+build there fail loudly); the routing test below stubs the build. The mirror
 solve itself is tested against the full solve and exact answers in ``tests/unit/bem`` and
 ``tests/validation/bem``. Here: what bands.py decides and what meshes the build gets.
 """
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
+import pytest
 
 from vpf_sym.bem._levelmaps import RoundedBoxLevel, RoundedBoxMap
 from vpf_sym.bem._patches import cells
@@ -30,15 +32,43 @@ MAP_TOL = 1e-12  # exact map: nodes on their level to rounding
 
 
 def test_ur5_box_is_mirrored_with_192_orthant_patches_per_surface():
-    """The mesh the build uses; bands.py builds it only with MIRROR_DEFAULT[6]."""
+    """The mesh the build uses (bands.py builds it when MIRROR_DEFAULT[6])."""
     reg = Box(LOWER, UPPER, name="box6")
     assert M.mirrored(reg) and M.mirrored(Box(LOWER[:5], UPPER[:5]))
     assert not M.mirrored(Box(LOWER[:4], UPPER[:4]))  # 4-D: the aligned full mesh
     counts = M.mirror_counts(np.array(LOWER), np.array(UPPER), RHO, DELTA)
     assert np.all(counts == 4)  # (0.2 + 0.33 pi/4) / (0.8 x 0.3) = 1.9 -> 2 per orthant axis
     assert M.patch_count(reg, DELTA, RHO) == 6 * 2**5 <= M.MIRROR_MAX_PATCHES[6]
-    # not built by default (see _nd_mesh.MIRROR_DEFAULT: seam jumps of Q_n): the fallback
     assert M.within_budget(reg, DELTA, RHO) == M.MIRROR_DEFAULT[6]
+
+
+class _Built(Exception):
+    pass
+
+
+def test_ur5_box_gets_the_harmonic_mirror_build_by_default(monkeypatch):
+    """With the default ``fields = "harmonic"`` bands.py routes the ur5 box to build_nd_field
+    (no fallback warning); the build itself (~2.5 min) is stubbed. Off (``MIRROR_DEFAULT[6] =
+    False``) the same obstacle falls back with a warning."""
+    calls: list = []
+
+    def fake(region, delta, dd, rho, key=None):
+        calls.append((region.dim, delta, dd, rho))
+        raise _Built
+
+    monkeypatch.setattr(bands, "build_nd_field", fake)
+    obs = Obstacle("box", DELTA, lower=LOWER, upper=UPPER, name="box6")
+    bands.clear_cache()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", bands.FieldFallbackWarning)
+        with pytest.raises(_Built):
+            bands.band_field(obs, 6)
+    assert calls == [(6, DELTA, bands.INNER * DELTA, bands.ROUNDING * DELTA)]
+    monkeypatch.setitem(M.MIRROR_DEFAULT, 6, False)
+    with pytest.warns(bands.FieldFallbackWarning, match="box6.*not built"):
+        f = bands.band_field(obs, 6)
+    assert f.note == bands.NO_HARMONIC_ND and len(calls) == 1
+    bands.clear_cache()
 
 
 def test_mirror_cells_are_orthant_patches_on_their_levels():

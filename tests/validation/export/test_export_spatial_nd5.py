@@ -137,7 +137,7 @@ def test_lean_files_compile_and_match_python(exported, band_states, c_controller
     body = np.frombuffer(data[8 + 8 * 4:], dtype="<f8")
     assert np.array_equal(body, np.concatenate([fld.F1.ravel(), fld.F2.ravel()]))
     c_bytes = (out / "vpf_controller.c").stat().st_size
-    # the 144k values are not in the C code (~7.3 MB of C: per face one lookup for the face
+    # the 144k values are not in the C code (~9.1 MB of C: per face one lookup for the face
     # blend of Q_n and one per tangent axis for the piece blend, 26 lookups of 1024 entries;
     # embedded as text the 144k values alone would add ~24 bytes each, 3.5 MB)
     assert c_bytes < 8 * 8 * entries
