@@ -549,7 +549,7 @@ def _nd_sample(n: int) -> None:
 def _layer_points(fld, x: np.ndarray) -> list[np.ndarray]:
     """Two (1, N) points at the level of ``x`` on its face: one tangent axis in its
     piece-break layer; two of them and a third tangent coordinate in a face-seam layer."""
-    from vpf_sym.control import _orthant_chart as O
+    from vpf_sym.control import _orthant_blends as OB
 
     ch = fld.chart
     z = ch.c + np.abs(x - ch.c)
@@ -559,7 +559,7 @@ def _layer_points(fld, x: np.ndarray) -> list[np.ndarray]:
     for nb in (1, 2):
         uu = u.copy()
         for t in range(nb):  # just off the break: |d_j| ~ 0.3 PIECE rho < PIECE |w|
-            uu[0, t] = ch.breaks[cols[0, t], 1] + 0.3 * O.PIECE * fld.rho
+            uu[0, t] = ch.breaks[cols[0, t], 1] + 0.3 * OB.PIECE * fld.rho
         if nb == 2:
             uu[0, 2] = ch.breaks[cols[0, 2], 2] * (1.0 - 1e-3)
         out.append(ch.points(int(i[0]), uu, q))
@@ -569,15 +569,15 @@ def _layer_points(fld, x: np.ndarray) -> list[np.ndarray]:
 def _level_point(fld, x: np.ndarray) -> np.ndarray:
     """(1, N): ``x`` (1, N, a box band point) moved along its normal into the level-blend
     layer of the first switching level node above it (``us = l + LAM / 2``)."""
-    from vpf_sym.control import _orthant_chart as O
+    from vpf_sym.control import _orthant_blends as OB
 
     nq = fld.F1.shape[-1]
     d, _, e = fld.region.closest(x)
     lam = np.log1p(fld.delta / fld.kappa1)
     us = np.log1p((d[0] - fld.rho) / fld.kappa1) / lam * (nq - 1)
     sw = [lv for lv in range(1, nq - 1)
-          if O.level_start1(lv - 0.5, nq) != O.level_start1(lv + 0.5, nq)]
-    lv = next((v for v in sw if v >= us), sw[-1]) + 0.5 * O.LAM
+          if OB.level_start1(lv - 0.5, nq) != OB.level_start1(lv + 0.5, nq)]
+    lv = next((v for v in sw if v >= us), sw[-1]) + 0.5 * OB.LAM
     q = fld.kappa1 * np.expm1(lv / (nq - 1) * lam)
     return x + (q - (d[0] - fld.rho)) * e
 

@@ -18,7 +18,7 @@ import casadi as ca
 
 from vpf_sym.control import _lean_export as _lean
 from vpf_sym.control._pointwise import is_pointwise
-from vpf_sym.control._sx_spatial_nd import gather_tables
+from vpf_sym.control._sx_nd_tables import gather_tables
 from vpf_sym.control.controller import Controller, build_controller
 from vpf_sym.control.symbolic import (
     C_PREFIX,

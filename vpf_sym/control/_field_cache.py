@@ -66,7 +66,7 @@ BUILDERS = {  # the functions bands.py builds with: fields from any other one ar
 # controller, gains, partition/LAC, twins, export, the compiled sampler): their code and
 # constants are not in the fingerprint, so editing them keeps the cached fields
 _SKIP = re.compile(r"^(_sx_|symbolic$|_field_cache$|_export$|_lean_export$|_jit_orthant$|"
-                   r"controller$|gains$|partition$|steering$|check$|pd$|_pointwise$|"
+                   r"_orthant_kernel$|controller$|gains$|partition$|steering$|check$|pd$|_pointwise$|"
                    r"_rollout$|_ik$)")
 _CONST = re.compile(r"^[A-Z][A-Z0-9_]*$")
 

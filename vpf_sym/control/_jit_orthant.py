@@ -10,8 +10,8 @@ The same arithmetic as ``NdSpatialBandField._sample1`` of :mod:`~vpf_sym.control
   (``Box._closest``); ellipsoids by the safeguarded Newton solve of
   :func:`~vpf_sym.control._ellipsoid.ellipsoid_nearest1`;
 * per-slot 4-point Lagrange stencils inside one piece, the graded level map ``_qmap1`` and
-  the level stencil of :func:`~vpf_sym.control._orthant_chart.level_start1`; in a
-  level-blend layer (:func:`~vpf_sym.control._orthant_chart.level_blend1`, ``_level_blend``)
+  the level stencil of :func:`~vpf_sym.control._orthant_blends.level_start1`; in a
+  level-blend layer (:func:`~vpf_sym.control._orthant_blends.level_blend1`, ``_level_blend``)
   the ``d/ds`` row of every contraction is the blended one on five levels (``_gather``'s
   ``lsh``, ``d5``), then floored;
 * the ``4^N`` block of ``F1`` contracted level axis first, then the slots last to first, into
@@ -22,19 +22,19 @@ The same arithmetic as ``NdSpatialBandField._sample1`` of :mod:`~vpf_sym.control
   hat weights, their products in ``hw``; ``_floor``: the C1 max);
   ``F2`` (``V2n``) the same with value rows only;
 * ``grad V1n = F_s s' e + sum_t F_t (g_t sg)``, blended over the faces near a face seam
-  (``sum_k a_k grad_k / sum_k a_k``, :func:`~vpf_sym.control._orthant_chart.blend_weights`,
+  (``sum_k a_k grad_k / sum_k a_k``, :func:`~vpf_sym.control._orthant_blends.blend_weights`,
   faces in increasing order, the chosen one's stencils kept for ``V2n``), each face's slot
   terms, level slope and normal blended over the flat / arc pieces of the axes in a
   piece-break layer (:func:`~vpf_sym.control._orthant_chart.face_grad`: one more
   contraction per blended slot, that slot's stencil on the other piece),
   ``Q_n = -grad / |grad|`` (``e`` if
   ``|grad| <= 1e-12``), each slot's term scaled by its fold weight near a centre plane
-  (:func:`~vpf_sym.control._orthant_chart.fold_weight1`, in ``_slots`` and for the
+  (:func:`~vpf_sym.control._orthant_blends.fold_weight1`, in ``_slots`` and for the
   piece-blended terms), ``V2n`` clipped to [0, 1] inside ``(delta_d, delta)``, ``V2t``;
 * the N-D LAC of ``_NdLacMixin._lac_eval``: ``Q_t`` (projected goal or skew) and the
   kernel-smoothed partition ``chi_T`` at the foot point ``x - max(q, 0) Q_n``.
 
-Inputs are packed once per field by :func:`~vpf_sym.control._orthant_chart.packed_chart`:
+Inputs are packed once per field by :func:`~vpf_sym.control._orthant_kernel.packed_chart`:
 ``fgeo`` = ``[L, rho, delta, delta_d, kappa1, kappa2, width, eps, C_V1N]`` then ``c, lo, hi,
 S, axes`` (N each) and ``breaks`` (3 N); ``igeo`` = ``[N, box, nmax, lac mode]`` then
 ``cells`` (2 N). Output (3 N + 5,): ``q, V1n, V2n, V2t, chi_T, e_n (N), Q_n (N), Q_t (N)``.
@@ -54,9 +54,9 @@ import numba as nb
 import numpy as np
 
 # compile-time constants: numba's disk cache keys on this file, so after changing any of
-# them in _orthant_chart or _slope_floor, touch this file (or clear __pycache__) or the old
+# them in _orthant_blends or _slope_floor, touch this file (or clear __pycache__) or the old
 # kernels are reused
-from vpf_sym.control._orthant_chart import BLEND, FOLD, LAM, PIECE, PIECE_END
+from vpf_sym.control._orthant_blends import BLEND, FOLD, LAM, PIECE, PIECE_END
 from vpf_sym.control._slope_floor import floor_slope1
 
 _NF = 9  # scalars at the head of fgeo
@@ -90,14 +90,14 @@ def _qmap(q, q0, q1, kappa):
 
 @nb.njit(cache=True)
 def _level_start(us, nq):
-    """``_orthant_chart.level_start1`` (one-sided stencil on the second level interval)."""
+    """``_orthant_blends.level_start1`` (one-sided stencil on the second level interval)."""
     k = math.floor(us)
     return min(max(1 if k == 1 else k - 1, 0), nq - 4)
 
 
 @nb.njit(cache=True)
 def _level_blend(us, nq, d5):
-    """``_orthant_chart.level_blend1``: ``lo`` (-1 off the layers) and the blended level-slope
+    """``_orthant_blends.level_blend1``: ``lo`` (-1 off the layers) and the blended level-slope
     row on levels ``lo .. lo + 4`` (into ``d5``, d/ds units)."""
     if LAM <= 0 or nq < 5:
         return -1
@@ -216,7 +216,7 @@ def _gather(Ff, offs, wl, wd, val, der, two, lsh, d5):
 
 @nb.njit(cache=True)
 def _blend(wk, wmax):
-    """``_orthant_chart.blend_weight1``: weight of a face that is not the chosen one."""
+    """``_orthant_blends.blend_weight1``: weight of a face that is not the chosen one."""
     if wk <= 0:
         return 0.0
     t = min(max((wk / max(wmax, 1e-300) - (1.0 - BLEND)) / BLEND, 0.0), 1.0)
@@ -225,7 +225,7 @@ def _blend(wk, wmax):
 
 @nb.njit(cache=True)
 def _piece(d, r):
-    """``_orthant_chart.piece_weight1``: arc-piece weight of a box axis."""
+    """``_orthant_blends.piece_weight1``: arc-piece weight of a box axis."""
     if r <= 0 or PIECE <= 0:
         return 1.0 if d >= 0 else 0.0
     t = min(max(0.5 + 0.5 * d / (PIECE * r), 0.0), 1.0)
@@ -234,7 +234,7 @@ def _piece(d, r):
 
 @nb.njit(cache=True)
 def _fade(s):
-    """``_orthant_chart.end_fade1``: share of the pieces' normals in the blended ``e_n``."""
+    """``_orthant_blends.end_fade1``: share of the pieces' normals in the blended ``e_n``."""
     t = min(max(min(s, 1.0 - s) / PIECE_END, 0.0), 1.0)
     return t * t * (3.0 - 2.0 * t)
 
@@ -263,7 +263,7 @@ def _stencil(b0, b1, b2, c0, c1, u, piece, W, dW):
 @nb.njit(cache=True)
 def _slots(i, box, w, y, S, L, br, cells, start, W, dW, gj, gi, jax):
     """Face ``i``'s slot stencils (first node, weights, d/du weights) and chart gradients
-    (times the slot's fold weight, ``_orthant_chart.fold_weight1``) into the given
+    (times the slot's fold weight, ``_orthant_blends.fold_weight1``) into the given
     buffers."""
     n = len(w)
     wi = max(w[i], 1e-300)
@@ -433,7 +433,7 @@ def _face_grad(i, F1, start, W, dW, gj, gi, jax, iq, wq, dwq, ds_dq, e, sg, nmax
             eb[kk] += (bo * fade) * (sg[kk] * wo[kk] / nw - e[kk])
         tj[t] = (1.0 - a) * dF + a * dA * (L * wi / den)
         ti[t] = a * dA * (-L * d / den)
-        if FOLD > 0:  # fold weight of the slot (_orthant_chart.fold_weight1, u = z_j here)
+        if FOLD > 0:  # fold weight of the slot (_orthant_blends.fold_weight1, u = z_j here)
             tf = min(max((z[j] - br[3 * j]) / (FOLD * (br[3 * j + 1] - br[3 * j])
                                                / cells[2 * j]), 0.0), 1.0)
             fw = tf * tf * (3.0 - 2.0 * tf)
@@ -515,7 +515,7 @@ def sample1(x, fgeo, igeo, F1, F2, lac_pts, lac_lab, lac_vec, lac_mat):
     _secant(us, iq, nq, wr)
     for r in range(4):
         dwq[r] = dwq[r] * (nq - 1)
-    d5 = np.zeros(5)  # level blend (_orthant_chart.level_blend1): d/ds row on 5 levels
+    d5 = np.zeros(5)  # level blend (_orthant_blends.level_blend1): d/ds row on 5 levels
     lo = _level_blend(us, nq, d5)
     lsh = lo - iq if lo >= 0 else 1
     m = 4**d1
@@ -524,7 +524,7 @@ def sample1(x, fgeo, igeo, F1, F2, lac_pts, lac_lab, lac_vec, lac_mat):
     offs = np.empty(m, np.int64)
     hw = np.empty(m)  # the reference's slot hat-weight products
     grad = np.empty(n)
-    pw = np.empty(n)  # piece breaks: arc weights per axis (_orthant_chart.piece_weights)
+    pw = np.empty(n)  # piece breaks: arc weights per axis (_orthant_blends.piece_weights)
     if box:
         r = 0.0
         for t in range(n):
@@ -535,7 +535,7 @@ def sample1(x, fgeo, igeo, F1, F2, lac_pts, lac_lab, lac_vec, lac_mat):
     v1 = _face_grad(i, F1, start, W, dW, gj, gi, jax, iq, wq, dwq, ds_dq, e, sg, nmax,
                     offs, val, sd, der, grad, box, z, hi, w, L, br, cells, pw, s, wr, hw, lsh,
                     d5)
-    # face seams: partition of unity over the faces (_orthant_chart.blend_weights)
+    # face seams: partition of unity over the faces (_orthant_blends.blend_weights)
     asum = 1.0
     for k in range(n):
         if k != i and _blend(w[k], w[i]) > 0:

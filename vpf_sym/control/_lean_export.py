@@ -4,7 +4,7 @@ CasADi embeds an interpolant's values in the generated C as a constant array: th
 orthant tables of :mod:`~vpf_sym.control._spatial_nd` are 144k entries at N = 5 and 1.2M at
 N = 6 (a 30 MB C file). Here the tables become run-time data instead:
 
-* the SX twin is built inside ``_sx_spatial_nd.gather_tables``, which
+* the SX twin is built inside ``_sx_nd_tables.gather_tables``, which
   records per stencil the ``4^N`` flat table indices (SX of ``q, dq``) and a symbol for the
   entries; two SX functions result, ``idx(q, dq)`` and ``law(q, dq, entries)``;
 * an MX function ``vpf_u_core(q, dq, table_0, ...)`` evaluates ``idx``, gathers
@@ -40,7 +40,7 @@ CORE_NAME = "vpf_u_core"
 
 def lean_core(q: ca.SX, dq: ca.SX, u: ca.SX, sink: list) -> tuple[ca.Function, list, list]:
     """``(vpf_u_core, tables, names)`` from the twin ``u(q, dq)`` built inside
-    :func:`~vpf_sym.control._sx_spatial_nd.gather_tables` with the recorded lookups ``sink``
+    :func:`~vpf_sym.control._sx_nd_tables.gather_tables` with the recorded lookups ``sink``
     (non-empty): the MX core ``(q, dq, table_0, ...) -> u``, the flat tables (one per field
     table, in input order) and their names."""
     tables: list = []

@@ -59,7 +59,7 @@ MIRROR_DEFAULT = {5: True, 6: True}  # mirrored boxes harmonic by default (bands
 # since session 7: the ur5 box build passes every check of build_nd_field (decrease, end slopes,
 # capacity bracket) in ~2.5 min (sparse level 4, value-only mirror sums: _spatial_nd docstring),
 # and its Q_n is continuous (<= 3.8e-6 deg) across the face seams, piece breaks, switching level
-# nodes and the fold's centre planes (_orthant_chart: BLEND, PIECE, LAM, FOLD) and points outward
+# nodes and the fold's centre planes (_orthant_blends: BLEND, PIECE, LAM, FOLD) and points outward
 # (_slope_floor); in the ur5 loop at the default rtol 1e-8 VPF reaches and SPF stalls. Before the
 # level blend and fold fade the SPF chattered on those jumps for > 25 min.
 

@@ -30,7 +30,7 @@ everywhere else; and ``|F_s' - F_s| <= |F_s - r|``, the disagreement of two inte
 same slope (so no more than the sum of their interpolation errors; the reference's is first
 order, ``h/2 |V_ss|`` along the level). ``V1n`` itself is unchanged. Near the interior
 level nodes where the level stencil switches, ``F_s`` is first the C1 blend of the two
-stencils' slopes (:mod:`._orthant_chart`, ``LAM``), then floored here (session 7).
+stencils' slopes (:mod:`._orthant_blends`, ``LAM``), then floored here (session 7).
 
 Measured (6-D ur5 box, 20,000 points at each of q / delta = 1, 0.97, 0.9, 0.8, 0.6, 0.4,
 session 6): ``Q_n . e_n <= 0`` at 243 / 4 / 0 / 141 / 0 / 0 points without the floor, 0 with

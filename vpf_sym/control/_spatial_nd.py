@@ -96,13 +96,16 @@ reaches (error 1.55e-3, no penetration, clearance 0.309, 9-13 s); SPF stalls at 
 (error 1.49, clearance 0.272, no penetration, 144 s) but at the default rtol 1e-8 still runs
 > 20 min: ``Q_n`` still jumped across the interior level nodes, where the level cubic's stencil
 switches (median 0.56, 90 % 7.3, max 26 deg at 300 crossings), and across the centre planes of
-the fold (median 3.1, max 17 deg). Session 7: both blended (:mod:`._orthant_chart`: ``LAM``,
+the fold (median 3.1, max 17 deg). Session 7: both blended (:mod:`._orthant_blends`: ``LAM``,
 ``FOLD``; <= 1.7e-6 deg): at the default rtol 1e-8 SPF stalls (error 1.49, clearance 0.272, no
 penetration, 6 s) and VPF reaches (error 1.48e-3, clearance 0.299, 14 s), load ~2 (with the
 level blend alone SPF still ran > 25 min). Build times
 (load 3-8 on 2 cores, compiled N-D BEM): 5-D ellipsoid ~0.5-2 min, 5-D box ~1-4 min
 (mirror solve; 26 s for MIRROR_H[5] = 0.8), 6-D ellipsoid ~0.5-3 min (37 s at load ~1,
 session 5), 6-D box ~2-3 min (114 s at load 1-2.7, 163 s at load 2.2-4.6).
+
+The one-point Python path ``_sample1`` is :mod:`._nd_sample1` (a mixin of the field class), the
+compiled one :mod:`._orthant_kernel`.
 """
 
 from __future__ import annotations
@@ -116,7 +119,6 @@ import numpy as np
 from vpf_sym import bem
 from vpf_sym.bem._mirror import MirrorSolution
 from vpf_sym.control._capacity import box_capacity_bounds, box_level_flux
-from vpf_sym.control._ellipsoid import ellipsoid_nearest1
 from vpf_sym.control._grid import _weights1
 from vpf_sym.control._nd_mesh import (  # noqa: F401 (re-exported for bands.py and tests)
     MAX_PATCHES,
@@ -128,26 +130,13 @@ from vpf_sym.control._nd_mesh import (  # noqa: F401 (re-exported for bands.py a
     solve_band,
     within_budget,
 )
+from vpf_sym.control._nd_sample1 import _NdSample1Mixin
 from vpf_sym.control._nd_table import _repair, _table  # noqa: F401 (tests use S._table)
-from vpf_sym.control._orthant_chart import (
-    OrthantChart,
-    _interp,
-    blend_weight1,
-    blend_weights,
-    end_fade1,
-    face_grad,
-    fold_weight1,
-    level_rows1,
-    level_start1,
-    piece_variant1,
-    piece_weight1,
-    piece_weights,
-    sample1_compiled,
-    slot_stencil1,
-)
-from vpf_sym.control._slope_floor import floor_slope1, hat_row1
-from vpf_sym.control._spatial import GRADING, _qlevels, _qmap, _qmap1
-from vpf_sym.control.fields import C_V1N, BandField, FieldSample, NdLac, _NdLacMixin
+from vpf_sym.control._orthant_blends import blend_weights, piece_weights
+from vpf_sym.control._orthant_chart import OrthantChart, _interp, face_grad
+from vpf_sym.control._orthant_kernel import sample1_compiled
+from vpf_sym.control._spatial import GRADING, _qlevels, _qmap
+from vpf_sym.control.fields import C_V1N, BandField, FieldSample, NdLac
 from vpf_sym.control.obstacles import Box, Ellipsoid, Region
 from vpf_sym.exceptions import BemError
 
@@ -171,7 +160,7 @@ NQ2 = 5  # table levels across [delta_d, delta] (V2n)
 
 
 @dataclass(frozen=True)
-class NdSpatialBandField(_NdLacMixin, BandField):
+class NdSpatialBandField(_NdSample1Mixin, BandField):
     """Harmonic BEM band field of an N-D box or ellipsoid (N >= 4); see the module docstring.
 
     Attributes (beyond :class:`BandField`): ``chart``; ``F1`` (N, n^(N-1), NQ) ``V1n`` on
@@ -213,10 +202,10 @@ class NdSpatialBandField(_NdLacMixin, BandField):
         z = c + np.abs(x - c)
         s, ds_dq = _qmap(q, 0.0, self.delta, self.kappa1)
         wz = self.chart.weights(z)
-        # piece breaks: per slot, a blend of the two pieces' terms (_orthant_chart docstring)
+        # piece breaks: per slot, a blend of the two pieces' terms (_orthant_blends docstring)
         pw = piece_weights(z, self.chart.hi, wz) if self.chart.kind == "box" else None
         face, v1, u, cols, grad = face_grad(self.F1, self.chart, z, None, s, ds_dq, e, sg, pw)
-        # face seams: partition of unity over the faces (_orthant_chart docstring)
+        # face seams: partition of unity over the faces (_orthant_blends docstring)
         a = blend_weights(wz, face)
         if np.any(a.sum(axis=1) > 1.0):
             tot, asum = np.zeros_like(grad), np.zeros(len(x))
@@ -243,19 +232,6 @@ class NdSpatialBandField(_NdLacMixin, BandField):
     def grad_V1n(self, x) -> np.ndarray:
         return self._eval(self._pts(x))[6]
 
-    def _lists(self):
-        """Plain-float copies of the chart and the tables as (N, n, ..., n, nq) arrays."""
-        got = self.__dict__.get("_fast")
-        if got is None:
-            ch, n = self.chart, self.dim
-            nmax = int(ch.sizes.max())
-            got = (ch.c.tolist(), ch.hi.tolist(), ch.S.tolist(), ch.breaks.tolist(),
-                   ch.cells.tolist(), self.F1.reshape((n,) + (nmax,) * (n - 1) + (-1,)),
-                   self.F2.reshape((n,) + (nmax,) * (n - 1) + (-1,)),
-                   "".join(chr(97 + t) for t in range(n)))
-            object.__setattr__(self, "_fast", got)
-        return got
-
     def outside(self, x: np.ndarray) -> bool:
         """Cheap test for one point ``x`` (N,): certainly outside the closed band (boxes)."""
         if self.chart.kind != "box":
@@ -263,152 +239,6 @@ class NdSpatialBandField(_NdLacMixin, BandField):
         lo, hi = self.chart.lo.tolist(), self.chart.hi.tolist()
         w2 = sum((v - min(max(v, a), b)) ** 2 for v, a, b in zip(x.tolist(), lo, hi, strict=True))
         return w2 >= (self.rho + self.delta) ** 2
-
-    def _axes_list(self) -> list[float]:
-        return list(self.region.semi_axes)  # type: ignore[attr-defined]
-
-    def _face_slots(self, i: int, w: list, y: list):
-        """Face ``i``'s slot slices, slot weight rows (value, d/du) and chart gradients
-        ``G`` (N - 1 lists of N, times the slot's fold weight) at one point with face weights
-        ``w`` (boxes: ``y``)."""
-        c, hi, S, br, cells = self._lists()[:5]
-        n, box, L = self.dim, self.chart.kind == "box", self.chart.L
-        wi = max(w[i], 1e-300)
-        sl: list = [i]
-        W2, G = [], []
-        for j in range(n):
-            if j == i:
-                continue
-            g = [0.0] * n
-            if not box:
-                u = w[j] / wi
-                g[j], g[i] = 1.0 / wi / S[j], -w[j] / wi**2 / S[i]
-            elif w[j] > 0:
-                den = w[j] ** 2 + wi**2
-                u = y[j] + L * math.atan2(w[j], wi)
-                g[j], g[i] = L * wi / den, -L * w[j] / den
-            else:
-                u, g[j] = y[j], 1.0
-            start, wt, dwt = slot_stencil1(br[j], cells[j], u)
-            sl.append(slice(start, start + 4))
-            W2.append(np.array([wt, dwt]))
-            fw = fold_weight1(u, br[j][0], (br[j][1] - br[j][0]) / cells[j][0])
-            G.append(g if fw == 1.0 else [v * fw for v in g])  # fold: the slope fades to 0
-        return sl, W2, G
-
-    def _face_eval(self, i: int, w: list, y: list, z: list, pw: list | None, iq: int,
-                   Wq: np.ndarray, ds_dq: float, e: np.ndarray, sg: list, s: float):
-        """Face ``i``'s ``V1n``, ``grad V1n`` (N,), slot slices and weight rows at one point;
-        slots whose axis is in a piece-break layer (``pw``: arc weights, boxes) get the
-        blend of the two pieces' terms (:func:`~._orthant_chart.face_grad`)."""
-        F1, n = self._lists()[5], self.dim
-        sl, W2, G = self._face_slots(i, w, y)
-        R = _floored(F1[tuple(sl) + (slice(iq, iq + Wq.shape[1]),)], W2, Wq)
-        grad = self._face_grad(R, ds_dq, e, G, sg)
-        lay = [] if pw is None else [t for t in range(n - 1)
-                                     if 0.0 < pw[t if t < i else t + 1] < 1.0]
-        if lay and pw is not None:
-            hi, br, cells = self._lists()[1], self._lists()[3], self._lists()[4]
-            L, wi = self.chart.L, w[i]
-            terms = [float(R[1 << (n - 1 - t)]) * np.asarray(G[t]) for t in range(n - 1)]
-            dss, eb = float(R[1]), e.copy()  # plus each blended slot's (other - chosen) share
-            for t in lay:
-                j = t if t < i else t + 1
-                arc = z[j] >= hi[j]
-                uo = piece_variant1(z[j], hi[j], wi, L, not arc)[0]
-                start, wt, dwt = slot_stencil1(br[j], cells[j], uo, 0 if arc else 1)
-                slo, W2o = list(sl), list(W2)
-                slo[t + 1], W2o[t] = slice(start, start + 4), np.array([wt, dwt])
-                Ro = _floored(F1[tuple(slo) + (slice(iq, iq + Wq.shape[1]),)], W2o, Wq)
-                other, prim = float(Ro[1 << (n - 1 - t)]), float(R[1 << (n - 1 - t)])
-                dA, dF = (prim, other) if arc else (other, prim)
-                _, gj, gi = piece_variant1(z[j], hi[j], wi, L, True)
-                aA = pw[j]
-                bo = 1.0 - aA if arc else aA  # weight of the other piece
-                dss += bo * (float(Ro[1]) - float(R[1]))
-                wo = list(w)
-                wo[j] = 0.0 if arc else z[j] - hi[j]
-                nw = math.sqrt(sum(v * v for v in wo))
-                eb = eb + (bo * end_fade1(s)) * (np.array([sg[k] * wo[k] / nw
-                                                            for k in range(n)]) - e)
-                g = [0.0] * n
-                g[j] = (1.0 - aA) * dF + aA * dA * gj
-                g[i] = aA * dA * gi
-                fw = fold_weight1(z[j], br[j][0], (br[j][1] - br[j][0]) / cells[j][0])
-                terms[t] = np.asarray(g) * fw
-            grad = (dss * ds_dq) * eb + sum(terms) * np.asarray(sg)
-        return float(R[0]), grad, sl, W2
-
-    def _face_grad(self, R: np.ndarray, ds_dq: float, e: np.ndarray, G: list,
-                   sg: list) -> np.ndarray:
-        """``grad V1n = F_s s' e + sum_t F_t (g_t sg)`` from one face's contraction ``R``."""
-        n = self.dim
-        der = [float(R[1 << (n - 1 - t)]) for t in range(n)]  # one derivative per axis
-        grad = (der[-1] * ds_dq) * e
-        for t in range(n - 1):
-            grad += der[t] * np.asarray(G[t]) * np.asarray(sg)
-        return grad
-
-    def _sample1(self, x: np.ndarray) -> FieldSample:
-        """One point (1, N), the control loop's case: :meth:`sample` with scalar chart and
-        stencil arithmetic and one ``einsum`` for the value and all derivatives."""
-        c, hi, S, br, cells, F1, F2, abc = self._lists()
-        n, box = self.dim, self.chart.kind == "box"
-        xl = x[0].tolist()
-        sg = [1.0 if xl[t] >= c[t] else -1.0 for t in range(n)]
-        z = [c[t] + abs(xl[t] - c[t]) for t in range(n)]
-        y = [min(z[t], hi[t]) for t in range(n)]
-        w = [z[t] - y[t] for t in range(n)] if box else [(z[t] - c[t]) / S[t] for t in range(n)]
-        if box and any(v > 0 for v in w):  # outside the box: q_n, e_n from w = z - clip(z)
-            dist = math.sqrt(sum(v * v for v in w))
-            q, e = dist - self.rho, np.array([sg[t] * w[t] / dist for t in range(n)])
-        elif box:
-            d, _, en = self.region.closest(x)
-            q, e = float(d[0]) - self.rho, en[0]
-        else:
-            q, el = ellipsoid_nearest1([xl[t] - c[t] for t in range(n)], self._axes_list())
-            e = np.asarray(el)
-        i = max(range(n), key=w.__getitem__)
-        s, ds_dq = _qmap1(q, 0.0, self.delta, self.kappa1)
-        nq = F1.shape[-1]
-        us = s * (nq - 1)
-        iq, Wq = level_rows1(us, nq)  # (3, 5) on levels iq .. iq + 4 in a level-blend layer
-        pw = None
-        if box:  # piece breaks: arc weights per axis (_orthant_chart.piece_weights)
-            r = math.sqrt(sum(v * v for v in w))
-            pw = [piece_weight1(z[t] - hi[t], r) for t in range(n)]
-        v1, grad, sl, W2 = self._face_eval(i, w, y, z, pw, iq, Wq, ds_dq, e, sg, s)
-        # face seams: partition of unity over the faces (_orthant_chart docstring)
-        ak = [0.0 if k == i else blend_weight1(w[k], w[i]) for k in range(n)]
-        if any(a > 0 for a in ak):
-            tot, asum = np.zeros(n), 0.0
-            for k in range(n):
-                if k == i:
-                    tot += grad
-                    asum += 1.0
-                elif ak[k] > 0:
-                    tot += ak[k] * self._face_eval(k, w, y, z, pw, iq, Wq, ds_dq, e, sg, s)[1]
-                    asum += ak[k]
-            grad = tot / asum
-        gn = float(np.sqrt(grad @ grad))
-        Qn = (-grad / gn if gn > 1e-12 else e)[None]
-        if q <= self.delta_d:
-            v2 = 1.0
-        elif q >= self.delta:
-            v2 = 0.0
-        else:
-            s2 = _qmap1(q, self.delta_d, self.delta, self.kappa2)[0]
-            nq2 = F2.shape[-1]
-            us2 = s2 * (nq2 - 1)
-            iq2 = level_start1(us2, nq2)
-            ws = [m[0] for m in W2] + [np.array(_weights1(us2 - iq2 - 1)[0])]
-            blk2 = F2[tuple(sl) + (slice(iq2, iq2 + 4),)]
-            v2 = float(_contract(blk2, [w[None] for w in ws]).ravel()[0])
-            v2 = min(max(v2, 0.0), 1.0)
-        qa = np.array([q])
-        qt, chi, eta = self._lac_eval(x, Qn, qa)
-        return FieldSample(qa, Qn, np.array([v2]), np.array([min(max(2.0 * v1 / C_V1N, 0.0),
-                                                                 1.0)]), qt, chi, eta)
 
     def sample(self, x) -> FieldSample:
         x = self._pts(x)
@@ -425,26 +255,6 @@ class NdSpatialBandField(_NdLacMixin, BandField):
         v2t = np.clip(2.0 * v1 / C_V1N, 0.0, 1.0)
         qt, chi, eta = self._lac_eval(x, Qn, q)
         return FieldSample(q, Qn, v2, v2t, qt, chi, eta)
-
-
-def _floored(blk: np.ndarray, W2: list, Wq: np.ndarray) -> np.ndarray:
-    """One face's (or piece's) contraction ``R`` (2^N,) of the stencil block ``blk`` with the
-    slot rows ``W2`` (value, d/du) and the level rows ``Wq[:2]``, its level slope ``R[1]``
-    floored by the reference of ``Wq[2]`` and the slots' hat rows (:mod:`._slope_floor`)."""
-    R = _contract(blk, W2 + [Wq[:2]]).ravel()
-    ref = _contract(blk, [np.array([hat_row1(w[0])]) for w in W2] + [Wq[2:]]).ravel()[0]
-    R[1] = floor_slope1(float(R[1]), float(ref))
-    return R
-
-
-def _contract(blk: np.ndarray, W: list) -> np.ndarray:
-    """``R[a, b, ...] = sum blk[i, j, ...] W[0][a, i] W[1][b, j] ...`` for a (4,)^k block and
-    (r, 4) weight rows, one axis at a time (a single k-operand einsum is ~100x slower at
-    k = 6)."""
-    R = blk
-    for w in W:
-        R = np.tensordot(R, w, axes=([0], [1]))  # contracted axis leaves, new axis at the end
-    return R
 
 
 def _chart_and_maps(region: Region, delta: float, rho: float):

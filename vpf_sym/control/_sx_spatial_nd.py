@@ -18,7 +18,7 @@ Mirrors, operation for operation, ``NdSpatialBandField._sample1`` (the single-po
 * the tensor cubic Lagrange interpolation of the table ``F1`` (``V1n``; value and the ``N``
   first derivatives) and ``F2`` (``V2n``, value), the unfold
   ``grad V1n = F_s s' e + sum_t F_t (g_t * sg)``, blended over the faces near a face seam
-  (:func:`~vpf_sym.control._orthant_chart.blend_weights`: every face ``k`` is looked up as a
+  (:func:`~vpf_sym.control._orthant_blends.blend_weights`: every face ``k`` is looked up as a
   constant, the chosen face's value and gradient picked from them, so ``N`` lookups of
   ``F1`` instead of one: the lean 6-D graph has 3.8x the instructions, 334k against 88k),
   each face's slot terms, level slope and normal blended over the flat / arc pieces of the
@@ -29,7 +29,7 @@ Mirrors, operation for operation, ``NdSpatialBandField._sample1`` (the single-po
   secant row a third level weight row of each lookup, the reference contracted with the hat
   rows of the slot weights, the C1 max by ``if_else`` on ``|d| >= eps`` with both branches
   finite; 4-D embedded graph 53k -> 74k instructions), the level blend of
-  :func:`~vpf_sym.control._orthant_chart.level_blend1` (:func:`_level_rows`: the blended
+  :func:`~vpf_sym.control._orthant_blends.level_blend1` (:func:`_level_rows`: the blended
   ``d/ds`` row split into the stencil's four levels and a fifth term ``F[ex] dx``, one more
   gathered entry per node in the lean export), the fold weight of each slot near a centre
   plane (:func:`_fold`), ``Q_n = -grad / |grad|`` and the N-D
@@ -37,42 +37,18 @@ Mirrors, operation for operation, ``NdSpatialBandField._sample1`` (the single-po
   (:func:`~vpf_sym.control._sx_fields.nd_lac`, foot point along ``Q_n`` as the numeric
   ``_lac_eval``).
 
-Table entries are data: one CasADi ``linear`` interpolant per table over the flat spatial node
-index ``((i n + a_0) n + a_1) n + a_2`` evaluated at integers (weights exactly 0 and 1, so the
-output is the entry itself), with the ``nq`` levels of that node as its vector output; the four
-levels of the stencil are then picked by exact ``if_else`` chains. The ``4^N`` block is
-contracted level axis first (64 + 64 four-term dot products for ``N = 4``), so the SX graph
-stays small (~10^4 nodes) and the difference to the numeric ``einsum`` is the rounding of the
-summation order only.
-
-Lean export (:func:`gather_tables`, used by ``symbolic.export_controller`` for N >=
-:data:`LEAN_DIM`): an interpolant's values are constants that CasADi's C code embeds (1.2M
-entries at N = 6). Inside ``with gather_tables() as sink`` the lookups of those tables are
-instead recorded: each stencil's ``4^N`` flat table indices ``(node n_q + iq + c)`` become SX
-expressions of the state and the entries a fresh SX symbol ``vals``; the exporter evaluates
-the indices, gathers ``table[index]`` from a table *input* (CasADi MX parametric indexing, the
-data passed by pointer) and feeds ``vals``. The arithmetic after the lookup is unchanged, so
-the exported values equal the embedded twin's (at N >= ``LEAN_DIM`` the embedded twin adds the
-level blend's fifth term after the 4-level sum as the lean one does: bit for bit the same).
-The node indices share their prefixes (:func:`_flat_nodes`; the last slot's ``nq`` and ``iq``
-folded into its four offsets), which pays for the fifth entry: lean 5-D export of
-``tests/validation/export/test_export_spatial_nd5.py``, C file 9.02 MB before the level
-blend, 9.07 MB with it (one 5-D box field sample: law 225k -> 251k SX instructions,
-indices 128k -> 80k; the embedded 4-D box twin 74k -> 68k).
+The table lookups (embedded interpolants, or gathered for the lean export) are in
+:mod:`._sx_nd_tables`.
 """
 
 from __future__ import annotations
 
-import contextlib
-import contextvars
-from collections.abc import Iterator
-from dataclasses import dataclass
 from types import SimpleNamespace
 
 import casadi as ca
 import numpy as np
 
-from vpf_sym.control._orthant_chart import BLEND, FOLD, LAM, PIECE, PIECE_END
+from vpf_sym.control._orthant_blends import FOLD, LAM, PIECE, PIECE_END
 from vpf_sym.control._slope_floor import FLOOR, FLOOR_EPS
 from vpf_sym.control._sx_fields import (
     SymbolicUnsupportedError,
@@ -82,39 +58,11 @@ from vpf_sym.control._sx_fields import (
     nd_lac,
     select,
 )
+from vpf_sym.control._sx_nd_blends import _blend, _fold, _other_piece, piece_weights
+from vpf_sym.control._sx_nd_tables import _table_of
 from vpf_sym.control._sx_spatial import _dot, _pick, _qmap1
 from vpf_sym.control.fields import C_V1N
 from vpf_sym.control.obstacles import Box, Ellipsoid
-
-LEAN_DIM = 5  # N-D tables from this N on are gathered from run-time data in `vpf export`
-_SINK: contextvars.ContextVar[list | None] = contextvars.ContextVar("vpf_gather", default=None)
-
-
-@dataclass(frozen=True)
-class Gathered:
-    """One recorded table lookup: ``vals = data[idx]`` (both (4^N,)) with ``data`` the flat
-    table (levels fastest) of the field array ``source`` (its ``id`` dedups inputs)."""
-
-    name: str
-    source: np.ndarray
-    idx: ca.SX
-    vals: ca.SX
-
-    @property
-    def data(self) -> np.ndarray:
-        return np.ascontiguousarray(self.source, dtype=float).reshape(-1)
-
-
-@contextlib.contextmanager
-def gather_tables() -> Iterator[list[Gathered]]:
-    """Record the lookups of N >= ``LEAN_DIM`` tables (module docstring) into the yielded
-    list instead of embedding the tables."""
-    sink: list[Gathered] = []
-    token = _SINK.set(sink)
-    try:
-        yield sink
-    finally:
-        _SINK.reset(token)
 
 
 def _first_argmax(w: list) -> ca.SX:
@@ -139,7 +87,7 @@ def _axis_terms(box: bool, w: list, y: list, wi, S: list, S_i, L: float, j: int)
 
 
 def _level_start(us, nq: int):
-    """SX :func:`~vpf_sym.control._orthant_chart.level_start` (one-sided second interval)."""
+    """SX :func:`~vpf_sym.control._orthant_blends.level_start` (one-sided second interval)."""
     k = ca.floor(us)
     return ca.fmin(ca.fmax(ca.if_else(k == 1, 1.0, k - 1), 0.0), nq - 4.0)
 
@@ -163,110 +111,6 @@ def _slot_stencil(br: list, cells: list, up, t: int, u):
     j0 = ca.fmin(ca.fmax(ca.floor(loc) - 1, 0.0), cl - 3)
     ws, dws = _weights1(loc - j0 - 1)
     return off + j0, ws, [d / h for d in dws]
-
-
-class _NdTable:
-    """Exact SX lookups of one table ``F`` (N, nmax^(N-1), nq) (levels fastest)."""
-
-    def __init__(self, F: np.ndarray, nmax: int, name: str):
-        self.nf, self.nnode, self.nq = F.shape
-        self.nmax = nmax
-        vals = np.ascontiguousarray(F, dtype=float).reshape(-1)
-        grid = [np.arange(self.nf * self.nnode, dtype=float)]
-        self.col = ca.interpolant(name, "linear", grid, vals)
-
-    def level_rows(self, face, starts: list, iq, weights: list, extra=None) -> list:
-        """``{node: [sum_c F[face, node, iq + c] w[c] for w in weights]}`` over the ``4^(N-1)``
-        stencil nodes, in C order of the slot offsets (the level axis contracted first);
-        ``extra = (ex, dx)`` (the level blend, :func:`_level_rows`): ``F[face, node, ex] dx``
-        in the second row's entry, for N >= ``LEAN_DIM`` added after the 4-level sum as the
-        lean export does (:class:`_GatherTable`; bit for bit the same there), below merged
-        into that row's spread weights (the same to rounding, at no cost per node)."""
-        nq = self.nq
-        # the 4 stencil weights spread over the nq levels once (``full[b] = w[b - iq]``, exact
-        # zeros elsewhere): each node is then one nq-term dot product, equal bit for bit to the
-        # 4-term one of the picked levels (the zero terms add exactly), with no per-node
-        # if_else chains (4x fewer instructions per node)
-        full = [[_level_weight(iq, b, w, nq) for b in range(nq)] for w in weights]
-        split = extra is not None and self.nf >= LEAN_DIM
-        if extra is not None:  # dx spread onto level ex (exact zeros elsewhere)
-            hot = [ca.if_else(extra[0] == float(b), extra[1], 0.0) for b in range(nq)]
-            if not split:  # one nq-term dot with the five nonzero weights (no extra cost)
-                full[1] = [full[1][b] + hot[b] for b in range(nq)]
-        out = []
-        for flat in _flat_nodes(face, starts, self.nmax):
-            col = self.col(flat)
-            cs = [col[b] for b in range(nq)]
-            row = [_dot_n(cs, f) for f in full]
-            if split:  # + F[.., ex] dx exactly (a dot with one nonzero): the lean export's
-                row[1] = row[1] + _dot_n(cs, hot)  # sum, bit for bit (1/3 more per node)
-            out.append(row)
-        return out
-
-
-def _flat_nodes(face, starts: list, nmax: int) -> list:
-    """Flat spatial indices ``((face n + s_0 + a_0) n + s_1 + a_1) ...`` of the ``4^(N-1)``
-    stencil nodes in C order of the offsets ``a`` (the last fastest), each prefix built once
-    (the same operations as per node: the same exact integers, ~3x fewer instructions)."""
-    flats = [face]
-    for st in starts:
-        sv = [st + float(a) for a in range(4)]
-        flats = [f * nmax + v for f in flats for v in sv]
-    return flats
-
-
-def _level_weight(iq, b: int, w: list, nq: int):
-    """Weight of level ``b`` in the stencil ``iq .. iq + 3`` with weights ``w`` (0 outside)."""
-    out = ca.SX(0.0)
-    for c in range(4):
-        if 0 <= b - c <= nq - 4:
-            out = ca.if_else(iq == float(b - c), w[c], out)
-    return out
-
-
-def _dot_n(xs: list, ws: list):
-    """``xs @ ws`` left to right, skipping nothing (exact zeros in ``ws`` add exactly)."""
-    out = xs[0] * ws[0]
-    for a, b in zip(xs[1:], ws[1:], strict=True):
-        out = out + a * b
-    return out
-
-
-class _GatherTable:
-    """The lookups of one table recorded for the lean export (:func:`gather_tables`)."""
-
-    def __init__(self, F: np.ndarray, nmax: int, name: str, sink: list):
-        self.nf, self.nnode, self.nq = F.shape
-        self.nmax, self.name, self.F, self.sink = nmax, name, F, sink
-
-    def level_rows(self, face, starts: list, iq, weights: list, extra=None) -> list:
-        d1 = len(starts)
-        nl = 4 if extra is None else 5  # entries per node: the stencil's levels (+ level ex)
-        vals = ca.SX.sym(f"{self.name}_{len(self.sink)}", nl * 4**d1)
-        idx, out = [], []
-        if extra is not None:
-            dex = extra[0] - iq  # the extra level's offset from the stencil's first
-        # flat table index of each node's first stencil level: the last slot's nq and iq
-        # folded into its four offsets (exact integers: the same values, fewer instructions)
-        tail = [(starts[-1] + float(a)) * self.nq + iq for a in range(4)]
-        step = float(self.nmax * self.nq)
-        heads = _flat_nodes(face, starts[:-1], self.nmax)
-        for k, base in enumerate([h * step + v for h in heads for v in tail]):
-            idx += [base + float(c) for c in range(4)]
-            row = [_dot([vals[nl * k + c] for c in range(4)], w) for w in weights]
-            if extra is not None:
-                idx.append(base + dex)
-                row[1] = row[1] + vals[nl * k + 4] * extra[1]
-            out.append(row)
-        self.sink.append(Gathered(self.name, self.F, ca.vertcat(*idx), vals))
-        return out
-
-
-def _table_of(F: np.ndarray, nmax: int, name: str, dim: int) -> _NdTable | _GatherTable:
-    sink = _SINK.get()
-    if sink is not None and dim >= LEAN_DIM:
-        return _GatherTable(F, nmax, name, sink)
-    return _NdTable(F, nmax, name)
 
 
 def _contract(rows: list, W: list, dW: list | None):
@@ -310,7 +154,7 @@ def _secant_row(us, iq, nq: int) -> list:
 def _level_rows(us, iq, nq: int) -> tuple:
     """The ``V1n`` level rows (value, ``d/ds``, secant) on the stencil ``iq .. iq + 3`` and the
     level blend's fifth term ``(ex, dx)`` (None when off: ``LAM = 0`` or ``nq < 5``): in a
-    layer the ``d/ds`` row of ``_orthant_chart.level_rows1`` split into its four entries on
+    layer the ``d/ds`` row of ``_orthant_blends.level_rows1`` split into its four entries on
     the stencil's levels and ``dx`` at level ``ex`` (``iq + 4`` or ``iq - 1``, the other
     stencil's end); off the layers ``ex = iq``, ``dx = 0`` (adds an exact zero), so the rows
     and the lean export's gathered entries (:class:`_GatherTable`: one more per node) are the
@@ -358,12 +202,6 @@ def _floored(ds, rows: list, W: list, col: int):
     return -ca.if_else(ca.fabs(d) >= eps, ca.fmax(a, c), mid)
 
 
-def _blend(wk, wmax):
-    """SX :func:`~vpf_sym.control._orthant_chart.blend_weight1`."""
-    t = clip((wk / ca.fmax(wmax, 1e-300) - (1.0 - BLEND)) / BLEND, 0.0, 1.0)
-    return ca.if_else(wk > 0, t * t * (3.0 - 2.0 * t), 0.0)
-
-
 def _face_slots(i, box, w, y, S, L, br, cells):
     """Face ``i``'s (SX, or a constant) slot starts, slot weights, d/du weights and chart
     gradients ``G`` (N - 1 lists of N), as ``_sample1``'s ``_face_slots``."""
@@ -385,46 +223,6 @@ def _face_slots(i, box, w, y, S, L, br, cells):
         W.append(ws)
         dW.append(dws)
     return starts, W, dW, G
-
-
-def _fold(u, b: list, cl: list):
-    """SX :func:`~vpf_sym.control._orthant_chart.fold_weight1` on an axis with breaks ``b``
-    and cells ``cl``."""
-    tf = clip((u - b[0]) / (FOLD * (b[1] - b[0]) / cl[0]), 0.0, 1.0)
-    return tf * tf * (3.0 - 2.0 * tf)
-
-
-def piece_weights(z: list, hi: list, w: list) -> list:
-    """SX :func:`~vpf_sym.control._orthant_chart.piece_weights` of one point (N list)."""
-    ss = w[0] * w[0]
-    for t in range(1, len(w)):
-        ss = ss + w[t] * w[t]
-    r = ca.sqrt(ss)
-    rs = ca.if_else(r > 0, PIECE * r, 1.0)
-    out = []
-    for t in range(len(w)):
-        d = z[t] - hi[t]
-        tt = clip(0.5 + 0.5 * d / rs, 0.0, 1.0)
-        out.append(ca.if_else(r > 0, tt * tt * (3.0 - 2.0 * tt), ca.if_else(d >= 0, 1.0, 0.0)))
-    return out
-
-
-def _other_piece(b: list, cl: list, z, hi: float, wi, L: float):
-    """Slot stencil (first node, weights, d/du weights) of a box axis on the piece it is not
-    on (``z >= hi``: flat, ``u = z``; else arc, ``u = hi + L atan2(z - hi, w_i)``), that
-    piece's end cubic continued past the break (``_orthant_chart.slot_stencil1`` forced)."""
-    arc = z >= hi
-    h0, h1 = (b[1] - b[0]) / cl[0], (b[2] - b[1]) / cl[1]
-    loc0 = (ca.fmax(z, b[0]) - b[0]) / h0
-    loc1 = (ca.fmin(hi + L * ca.atan2(z - hi, wi), b[2]) - b[1]) / h1
-    j00 = ca.fmin(ca.fmax(ca.floor(loc0) - 1, 0.0), cl[0] - 3.0)
-    j01 = ca.fmin(ca.fmax(ca.floor(loc1) - 1, 0.0), cl[1] - 3.0)
-    w0, dw0 = _weights1(loc0 - j00 - 1)
-    w1, dw1 = _weights1(loc1 - j01 - 1)
-    start = ca.if_else(arc, j00, j01 + cl[0])
-    ws = [ca.if_else(arc, w0[r], w1[r]) for r in range(4)]
-    dws = [ca.if_else(arc, dw0[r] / h0, dw1[r] / h1) for r in range(4)]
-    return start, ws, dws
 
 
 def _face_grad(k: int, box, w, y, S, L, br, cells, sg, e, ds_dq, table, iq, wrows, lext, z,
@@ -451,7 +249,7 @@ def _face_grad(k: int, box, w, y, S, L, br, cells, sg, e, ds_dq, table, iq, wrow
     terms = [[der[t] * G[t][kk] for kk in range(n)] for t in range(n - 1)]
     dss, eb = dsv, [e[kk] for kk in range(n)]  # plus each blended slot's (other - chosen)
     tf = clip(ca.fmin(s, 1.0 - s) / PIECE_END, 0.0, 1.0)
-    fade = tf * tf * (3.0 - 2.0 * tf)  # _orthant_chart.end_fade1
+    fade = tf * tf * (3.0 - 2.0 * tf)  # _orthant_blends.end_fade1
     anylay = ca.SX(0.0)
     for t in range(n - 1):
         j = t if t < k else t + 1
@@ -543,7 +341,7 @@ def nd_spatial_sample(fld, x, tag: str) -> SimpleNamespace:
     wrows, lext = _level_rows(us, iq, nq)  # lext: the level blend's fifth term
     pw = piece_weights(z, hi, w) if box and PIECE > 0 else None
     geo = (box, w, y, S, L, br, cells, sg, e, ds_dq, t1, iq, wrows, lext, z, hi, pw, s)
-    # face seams: partition of unity over the faces (_orthant_chart.blend_weights). Each face
+    # face seams: partition of unity over the faces (_orthant_blends.blend_weights). Each face
     # k is a constant here (its slot axes known, one table lookup each); the chosen face's
     # value and gradient are picked from them (the same arithmetic as the numeric paths'
     # face-i evaluation); a_k = 0 (no face-k term) away from the layers.

@@ -209,7 +209,7 @@ def build_symbolic_controller(ctrl: Controller) -> ca.Function:
 
 def _controller_expr(ctrl: Controller) -> tuple[ca.SX, ca.SX, ca.SX]:
     """Symbols ``q``, ``dq`` and the SX expression of ``u`` (free of other symbols except
-    the gathered table values inside ``_sx_spatial_nd.gather_tables``)."""
+    the gathered table values inside ``_sx_nd_tables.gather_tables``)."""
     if not isinstance(ctrl, Controller) or ctrl.mode not in ("free", "spf", "vpf", "blind"):
         raise SymbolicUnsupportedError(
             f"control method '{getattr(ctrl, 'mode', type(ctrl).__name__)}' has no CasADi twin "

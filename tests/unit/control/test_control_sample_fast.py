@@ -16,9 +16,9 @@ piece, points in a face-seam layer and piece-break layers at once (boxes: one ta
 coordinate near its chart end, one or two others within the layer ``|z_j - hi_j| < PIECE |w|``
 of their flat/arc break, either side: the piece blend of ``_orthant_chart.face_grad`` inside
 the face blend; there the batch path is compared too), points within the fold layer of a
-centre plane (``_orthant_chart.fold_weights``), points in a level-blend layer, a
+centre plane (``_orthant_blends.fold_weights``), points in a level-blend layer, a
 face-seam layer and (boxes) a piece-break layer at once (``|us - l| < LAM`` of an interior level
-node ``l`` where the level stencil switches: the level blend of ``_orthant_chart.level_blend``
+node ``l`` where the level stencil switches: the level blend of ``_orthant_blends.level_blend``
 in every face and piece contraction; the batch path is compared too), and points inside the
 obstacle.
 """
@@ -28,7 +28,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vpf_sym.control import _orthant_chart as O
+from vpf_sym.control import _orthant_blends as OB
+from vpf_sym.control import _orthant_kernel as KN
 from vpf_sym.control import _spatial_nd as S
 from vpf_sym.control._ellipsoid import ellipsoid_nearest1
 from vpf_sym.control.fields import C_V1N, NdLac
@@ -154,12 +155,12 @@ def _points(fld, rng) -> dict[str, np.ndarray]:
             t, others = k % (n - 1), rng.permutation(n - 1)
             u[t] = ch.breaks[cols[t], 2] * (1.0 - 0.05 * rng.uniform())
             for r in [v for v in others if v != t][: 1 + k % 2]:  # |d_j| <= 0.8 PIECE rho
-                u[r] = ch.breaks[cols[r], 1] + rng.uniform(-0.8, 0.8) * O.PIECE * fld.rho
+                u[r] = ch.breaks[cols[r], 1] + rng.uniform(-0.8, 0.8) * OB.PIECE * fld.rho
             both.append(ch.points(i, u[None], float(rng.uniform(0.02, 0.98)) * DELTA)[0])
         pts["both layers"] = c + rng.choice([-1.0, 1.0], size=(24, n)) * (np.array(both) - c)
     nq = fld.F1.shape[-1]
     sw = [lv for lv in range(1, nq - 1)
-          if O.level_start1(lv - 0.5, nq) != O.level_start1(lv + 0.5, nq)]
+          if OB.level_start1(lv - 0.5, nq) != OB.level_start1(lv + 0.5, nq)]
     lev = []  # level-blend layer + face-seam layer (+ a piece-break layer, boxes)
     for k in range(24):
         i = int(rng.integers(n))
@@ -170,8 +171,8 @@ def _points(fld, rng) -> dict[str, np.ndarray]:
         u[t] = b[2] - 0.002 * rng.uniform() * (b[2] - b[1])
         if fld.chart.kind == "box":
             r = (t + 1 + k % (n - 2)) % (n - 1)
-            u[r] = ch.breaks[cols[r], 1] + rng.uniform(-0.8, 0.8) * O.PIECE * fld.rho
-        us = sw[k % len(sw)] + rng.uniform(-0.9, 0.9) * O.LAM
+            u[r] = ch.breaks[cols[r], 1] + rng.uniform(-0.8, 0.8) * OB.PIECE * fld.rho
+        us = sw[k % len(sw)] + rng.uniform(-0.9, 0.9) * OB.LAM
         q = fld.kappa1 * np.expm1(us / (nq - 1) * np.log1p(DELTA / fld.kappa1))
         lev.append(ch.points(i, u[None], float(q))[0])
     pts["level layers"] = c + rng.choice([-1.0, 1.0], size=(24, n)) * (np.array(lev) - c)
@@ -179,7 +180,7 @@ def _points(fld, rng) -> dict[str, np.ndarray]:
     for k, p in enumerate(fold):  # first-piece cells of a centre plane (one or two axes)
         for j in rng.permutation(n)[: 1 + k % 2]:
             h0 = (ch.breaks[j, 1] - ch.breaks[j, 0]) / ch.cells[j, 0]
-            p[j] = c[j] + rng.choice([-1.0, 1.0]) * rng.uniform(0.0, O.FOLD * h0)
+            p[j] = c[j] + rng.choice([-1.0, 1.0]) * rng.uniform(0.0, OB.FOLD * h0)
     pts["fold layers"] = fold
     return pts
 
@@ -202,7 +203,7 @@ def test_compiled_sample_equals_python_path(field, lac):
     c0 = fld.chart.c
     for kind, xs in _points(fld, rng).items():
         for x in xs:
-            fast = O.sample1_compiled(fld, x[None])
+            fast = KN.sample1_compiled(fld, x[None])
             assert fast is not None, "numba kernel unavailable"
             ref = fld._sample1(x[None])
             for nm, a, b in zip(names, fast, ref, strict=True):
@@ -216,14 +217,14 @@ def test_compiled_sample_equals_python_path(field, lac):
             z = c0 + np.abs(xs - c0)
             w = fld.chart.weights(z)
             if fld.chart.kind == "box":
-                a = O.piece_weights(z, fld.chart.hi, w)
+                a = OB.piece_weights(z, fld.chart.hi, w)
                 assert np.all(np.any((a > 0) & (a < 1), axis=1)), "points off the piece layers"
             if kind == "level layers":
-                assert np.all(O.blend_weights(w, np.argmax(w, axis=1)).sum(axis=1) > 1.0)
+                assert np.all(OB.blend_weights(w, np.argmax(w, axis=1)).sum(axis=1) > 1.0)
                 nq = fld.F1.shape[-1]
                 q = fld.region.closest(xs)[0] - fld.rho
                 us = S._qmap(q, 0.0, DELTA, fld.kappa1)[0] * (nq - 1)
-                assert len(O.level_blend(us, nq)[0]) == len(xs), "points off the level layers"
+                assert len(OB.level_blend(us, nq)[0]) == len(xs), "points off the level layers"
             batch = fld.sample(xs).Qn
             for x, b in zip(xs, batch, strict=True):
                 assert _rel(b, fld._sample1(x[None]).Qn[0]) <= BATCH_TOL, f"batch at {x}"
@@ -236,10 +237,10 @@ def test_sample_uses_the_kernel_and_the_switch_restores_python(field, monkeypatc
     xs = _levels(field, rng.uniform(0.02, 0.98, 30) * DELTA, rng)
     fast = [field.sample(x[None]) for x in xs]
     for x, f in zip(xs, fast, strict=True):
-        k = O.sample1_compiled(field, x[None])
+        k = KN.sample1_compiled(field, x[None])
         assert np.array_equal(f.Qn, k.Qn) and np.array_equal(f.q, k.q)
-    monkeypatch.setenv(O.JIT_ENV, "0")
-    assert O.sample1_compiled(field, xs[:1]) is None
+    monkeypatch.setenv(KN.JIT_ENV, "0")
+    assert KN.sample1_compiled(field, xs[:1]) is None
     for x, f in zip(xs, fast, strict=True):
         py, ref = field.sample(x[None]), field._sample1(x[None])
         assert np.array_equal(py.Qn, ref.Qn) and np.array_equal(py.V2n, ref.V2n)
@@ -259,7 +260,7 @@ def test_exact_centre_is_finite(name):
     c = fld.chart.c
     with pytest.raises(ZeroDivisionError):
         fld._sample1(c[None])
-    smp = O.sample1_compiled(fld, c[None])
+    smp = KN.sample1_compiled(fld, c[None])
     q, e = ellipsoid_nearest1([0.0] * fld.dim, list(fld.region.semi_axes))
     assert np.all(np.isfinite(smp.Qn))
     assert abs(abs(float(smp.Qn[0] @ np.asarray(e))) - 1.0) <= FAST_TOL  # Q_n = +-e_n

@@ -25,6 +25,7 @@ import numpy as np
 import pytest
 
 from vpf_sym.control import _orthant_chart as O
+from vpf_sym.control import _orthant_kernel as KN
 from vpf_sym.control import _slope_floor as F
 from vpf_sym.control import _spatial_nd as S
 from vpf_sym.control.fields import C_V1N
@@ -140,7 +141,7 @@ def test_floor_keeps_qn_outward_where_the_raw_cubic_turns_inward(field, monkeypa
     pick = np.concatenate([np.flatnonzero(old <= 0)[:40], np.arange(20)])
     for p, en in zip(x[pick], e[pick], strict=True):
         ref = field._sample1(p[None]).Qn
-        fast = O.sample1_compiled(field, p[None])
+        fast = KN.sample1_compiled(field, p[None])
         assert fast is not None, "numba kernel unavailable"
         assert float(ref[0] @ en) > 0
         assert np.max(np.abs(fast.Qn - ref)) <= PATH_TOL, f"kernel vs Python at {p}"
@@ -222,7 +223,7 @@ def test_qn_continuous_across_level_and_slot_nodes(name, monkeypatch):
         if path == "batch":
             g = -fld.grad_V1n(P.reshape(-1, n)).reshape(-1, 2, n)
         else:
-            g = np.array([[O.sample1_compiled(fld, p[None]).Qn[0] for p in pr] for pr in P])
+            g = np.array([[KN.sample1_compiled(fld, p[None]).Qn[0] for p in pr] for pr in P])
         jump = _angle_deg(g[:, 0], g[:, 1])
         assert jump.max() <= NODE_TOL_DEG, f"{path}: jump {jump.max():.3g} deg"
 

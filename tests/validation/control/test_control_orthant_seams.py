@@ -3,7 +3,7 @@
 Two faces' tangential interpolants meet at ``w_i = w_j`` (the end ``b2`` of the tangent
 axis's second piece); their slopes along ``e_i - e_j`` differ, so the one-face gradient jumps
 there (6-D box: up to ~100 deg). The gradient is now the face partition of unity of
-:func:`vpf_sym.control._orthant_chart.blend_weights`. Checked on 4-, 5- and 6-D boxes and
+:func:`vpf_sym.control._orthant_blends.blend_weights`. Checked on 4-, 5- and 6-D boxes and
 ellipsoids on the production charts (``_spatial_nd._chart_and_maps``) with tables filled per
 face from a function of that face's chart coordinates (the faces' tables disagree at the seams
 by ~10 % of ``C``, far more than a BEM table's, so an unblended seam shows a jump of degrees):
@@ -27,7 +27,7 @@ both pieces' forced stencils (``_interp(force=...)``) and their continued charts
 the face partition of unity; the twin gives the same at points in both layers at once.
 
 Level switches: along the level axis each point uses the 4-level stencil of
-:func:`~vpf_sym.control._orthant_chart.level_start`; at the interior level nodes where it
+:func:`~vpf_sym.control._orthant_blends.level_start`; at the interior level nodes where it
 switches the interpolant is C0 only, so ``F_s`` and ``Q_n`` jumped there. Within ``|us - l| <
 LAM`` of such a node ``F_s`` is the smoothstep blend of the two stencils' slopes (then floored):
 one-sided limits at random switching-level points agree in all paths (and not with ``LAM =
@@ -38,7 +38,7 @@ the twin gives the same at points in the level, piece and face layers at once.
 Centre planes (the fold ``z = c + |x - c|``): the table is even, but its slot cubic's slope
 on the plane (``u_j = b0``) is not 0, so the unfolded gradient's ``j`` component flipped sign
 there (6-D ur5 box: ``Q_n`` jumps median 3.1, max 17 deg). Within ``FOLD`` first-piece cells of
-the plane the slot slope fades to 0 (``_orthant_chart.fold_weights``): one-sided limits across
+the plane the slot slope fades to 0 (``_orthant_blends.fold_weights``): one-sided limits across
 the planes agree in all paths (and not with ``FOLD = 0``).
 """
 
@@ -47,7 +47,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from vpf_sym.control import _orthant_blends as OB
 from vpf_sym.control import _orthant_chart as O
+from vpf_sym.control import _orthant_kernel as KN
 from vpf_sym.control import _spatial_nd as S
 from vpf_sym.control.fields import C_V1N
 from vpf_sym.control.obstacles import Box, Ellipsoid
@@ -117,8 +119,8 @@ def _switch_q(fld, m: int, rng, span: float = 0.0) -> np.ndarray:
     - 1)``, ``q = kappa expm1(s log1p(delta / kappa))``, the inverse of ``_qmap``)."""
     nq = fld.F1.shape[-1]
     sw = [lv for lv in range(1, nq - 1)
-          if O.level_start1(lv - 0.5, nq) != O.level_start1(lv + 0.5, nq)]
-    us = rng.choice(sw, m) + span * O.LAM * rng.uniform(-1.0, 1.0, m)
+          if OB.level_start1(lv - 0.5, nq) != OB.level_start1(lv + 0.5, nq)]
+    us = rng.choice(sw, m) + span * OB.LAM * rng.uniform(-1.0, 1.0, m)
     q = fld.kappa1 * np.expm1(us / (nq - 1) * np.log1p(fld.delta / fld.kappa1))
     assert np.allclose(S._qmap(q, 0.0, fld.delta, fld.kappa1)[0] * (nq - 1), us, atol=1e-12)
     return q
@@ -142,7 +144,7 @@ def _level_pairs(fld, m: int, rng, near_break: int = 0, col: int = 0,
             b = ch.breaks[cols[t]]
             u[t] = b[col] - 0.002 * rng.uniform() * (b[2] - b[1])
         for k in rng.permutation([k for k in range(n - 1) if k != t])[:near_break]:
-            u[k] = ch.breaks[cols[k], 1] + rng.uniform(-0.3, 0.3) * O.PIECE * ch.rho
+            u[k] = ch.breaks[cols[k], 1] + rng.uniform(-0.3, 0.3) * OB.PIECE * ch.rho
         h = LEVEL_H * fld.delta
         pts = np.concatenate([ch.points(i, u[None], q[r] - h), ch.points(i, u[None], q[r] + h)])
         out[:, r] = ch.c + rng.choice([-1.0, 1.0], n) * (pts - ch.c)
@@ -165,14 +167,14 @@ def _face_grad(fld, x: np.ndarray, face: np.ndarray, pieces: bool = True) -> np.
     _, u, gu, cols = ch.coords(z, face)
     s, ds_dq = S._qmap(d - fld.rho, 0.0, fld.delta, fld.kappa1)
     _, du, dsv = O._interp(fld.F1, ch, face, u, cols, s)
-    fw = O.fold_weights(ch, u, cols)  # slot slopes fade to 0 on the centre planes
+    fw = OB.fold_weights(ch, u, cols)  # slot slopes fade to 0 on the centre planes
     if not pieces or ch.kind != "box":
         return (dsv * ds_dq)[:, None] * e + sg * np.einsum("mt,mtk->mk", du * fw, gu)
     m, r = len(x), np.arange(len(x))
     w = ch.weights(z)
-    a_all, wi = O.piece_weights(z, ch.hi, w), w[r, face]
+    a_all, wi = OB.piece_weights(z, ch.hi, w), w[r, face]
     term, fs, en = np.zeros_like(x), dsv.copy(), e.copy()
-    fade = np.array([O.end_fade1(float(v)) for v in s])
+    fade = np.array([OB.end_fade1(float(v)) for v in s])
     for t in range(fld.dim - 1):
         j = cols[:, t]
         zj, hj, a = z[r, j], ch.hi[j], a_all[r, j]
@@ -201,7 +203,7 @@ def _piece_layer(fld, x: np.ndarray) -> np.ndarray:
         return np.zeros(len(x), bool)
     z = ch.c + np.abs(x - ch.c)
     w = ch.weights(z)
-    a = O.piece_weights(z, ch.hi, w)
+    a = OB.piece_weights(z, ch.hi, w)
     lay = (a > 0) & (a < 1)
     lay[np.arange(len(x)), np.argmax(w, axis=1)] = False
     return lay.any(axis=1)
@@ -228,7 +230,7 @@ def _seam_pairs(fld, m: int, rng, q: np.ndarray | None = None, col: int = 2,
         u = np.array([rng.uniform(ch.breaks[k, 0], ch.breaks[k, 2]) for k in cols])
         others = [k for k in range(n - 1) if k != t]
         for k in rng.permutation(others)[:near_break]:
-            u[k] = ch.breaks[cols[k], 1] + rng.uniform(-0.3, 0.3) * O.PIECE * ch.rho
+            u[k] = ch.breaks[cols[k], 1] + rng.uniform(-0.3, 0.3) * OB.PIECE * ch.rho
         uu = np.tile(u, (2, 1))
         h = SEAM_H * (ch.breaks[j, 2] - ch.breaks[j, 0])
         uu[0, t], uu[1, t] = ch.breaks[j, col] - h, ch.breaks[j, col] + h
@@ -241,7 +243,7 @@ def _seam_pairs(fld, m: int, rng, q: np.ndarray | None = None, col: int = 2,
 def _paths(fld, x: np.ndarray) -> dict[str, np.ndarray]:
     """Q_n (m, N) of the batch path, ``_sample1`` and the compiled kernel."""
     single = [fld._sample1(p[None]).Qn[0] for p in x]
-    comp = [O.sample1_compiled(fld, p[None]) for p in x]
+    comp = [KN.sample1_compiled(fld, p[None]) for p in x]
     assert all(k is not None for k in comp), "numba kernel unavailable"
     return {"batch": fld.sample(x).Qn, "python": np.array(single),
             "compiled": np.array([k.Qn[0] for k in comp])}
@@ -285,7 +287,7 @@ def test_one_sided_limits_agree_at_level_switches(field, monkeypatch):
     rng = np.random.default_rng(8)
     before, after = _level_pairs(field, 40, rng)
     _assert_paths_continuous(field, before, after, "level-switch")
-    monkeypatch.setattr(O, "LAM", 0.0)  # the old code: one stencil per level interval
+    monkeypatch.setattr(OB, "LAM", 0.0)  # the old code: one stencil per level interval
     old = _angle_deg(field.grad_V1n(before), field.grad_V1n(after))
     assert np.median(old) > OLD_LEVEL_JUMP_DEG, f"stand-in jumps too mild: {np.median(old):.3g}"
 
@@ -303,7 +305,7 @@ def _fold_pairs(fld, m: int, rng, span: float = 0.0) -> np.ndarray:
         t = int(rng.integers(n - 1))
         j = cols[t]
         b = ch.breaks[j]
-        u[t] = b[0] + span * rng.uniform() * O.FOLD * (b[1] - b[0]) / ch.cells[j, 0]
+        u[t] = b[0] + span * rng.uniform() * OB.FOLD * (b[1] - b[0]) / ch.cells[j, 0]
         x = ch.points(i, u[None], float(rng.uniform(0.05, 0.95)) * fld.delta)[0]
         x = ch.c + rng.choice([-1.0, 1.0], n) * (x - ch.c)
         h = SEAM_H * (b[2] - b[0])
@@ -317,7 +319,7 @@ def test_one_sided_limits_agree_at_centre_planes(field, monkeypatch):
     rng = np.random.default_rng(10)
     before, after = _fold_pairs(field, 40, rng)
     _assert_paths_continuous(field, before, after, "centre-plane")
-    monkeypatch.setattr(O, "FOLD", 0.0)  # the old code: the slot cubic's slope on the plane
+    monkeypatch.setattr(OB, "FOLD", 0.0)  # the old code: the slot cubic's slope on the plane
     old = _angle_deg(field.grad_V1n(before), field.grad_V1n(after))
     # (the stand-in's cos(3 u_j) is nearly even about centres at 0: the max, not the median)
     assert old.max() > OLD_JUMP_DEG, f"stand-in fold jumps too mild: {old.max():.3g}"
@@ -329,7 +331,7 @@ def _level_layer(fld, x: np.ndarray) -> np.ndarray:
     nq = fld.F1.shape[-1]
     us = S._qmap(q, 0.0, fld.delta, fld.kappa1)[0] * (nq - 1)
     on = np.zeros(len(x), bool)
-    on[O.level_blend(us, nq)[0]] = True
+    on[OB.level_blend(us, nq)[0]] = True
     return on
 
 
@@ -349,13 +351,13 @@ def test_level_blend_is_the_two_stencils_slopes_and_only_in_its_layers(field, mo
     lay = _level_layer(field, x)
     assert 10 <= lay.sum() <= len(x) - 10, "need points in and out of the level layers"
     got = field.grad_V1n(x)
-    monkeypatch.setattr(O, "LAM", 0.0)
+    monkeypatch.setattr(OB, "LAM", 0.0)
     assert np.array_equal(got[~lay], field.grad_V1n(x[~lay]))
     monkeypatch.undo()
     c = ch.c
     w = ch.weights(c + np.abs(x - c))
     face = np.argmax(w, axis=1)
-    one = lay & (O.blend_weights(w, face).sum(axis=1) == 1.0) & ~_piece_layer(field, x)
+    one = lay & (OB.blend_weights(w, face).sum(axis=1) == 1.0) & ~_piece_layer(field, x)
     assert one.sum() >= 10, "need level-layer points off the face and piece layers"
     xl, fl = x[one], face[one]
     nq = field.F1.shape[-1]
@@ -365,24 +367,24 @@ def test_level_blend_is_the_two_stencils_slopes_and_only_in_its_layers(field, mo
     _, u, gu, cols = ch.coords(c + np.abs(xl - c), fl)
     us = s * (nq - 1)
     lv = np.floor(us + 0.5)
-    t = (us - lv + O.LAM) / (2.0 * O.LAM)
+    t = (us - lv + OB.LAM) / (2.0 * OB.LAM)
     b = t * t * (3.0 - 2.0 * t)
     with monkeypatch.context() as mp:
         mp.setattr(O, "floor_slope", lambda ds, ref: ds)  # raw level slopes
         blended = field.grad_V1n(xl)
-        mp.setattr(O, "LAM", 0.0)
+        mp.setattr(OB, "LAM", 0.0)
         old = field.grad_V1n(xl)
         # a continued stencil's floor reference would need levels outside it: unused here
         mp.setattr(O, "secant_rows", lambda us_, iq_, nq_: np.zeros((len(us_), 4)))
         du = O._interp(field.F1, ch, fl, u, cols, s)[1]  # tangential: the chosen stencil's
         slopes = []
-        starts = [O.level_start(lv - 0.5, nq), O.level_start(lv + 0.5, nq)]
+        starts = [OB.level_start(lv - 0.5, nq), OB.level_start(lv + 0.5, nq)]
         assert np.all(starts[1] == starts[0] + 1)
         for start in starts:  # the stencils left and right of the node, each continued
             mp.setattr(O, "level_start", lambda us_, nq_, st=start: st)
             slopes.append(O._interp(field.F1, ch, fl, u, cols, s)[2])
     fs = (1.0 - b) * slopes[0] + b * slopes[1]
-    du = du * O.fold_weights(ch, u, cols)
+    du = du * OB.fold_weights(ch, u, cols)
     ref = (fs * ds_dq)[:, None] * e + sg * np.einsum("mt,mtk->mk", du, gu)
     scale = np.linalg.norm(ref, axis=1)
     assert np.max(np.linalg.norm(blended - ref, axis=1) / scale) <= PATH_TOL
@@ -408,7 +410,7 @@ def test_blend_is_the_face_partition_of_unity_and_only_in_the_layers(field):
     x = np.concatenate([c + (0.5 * (lo + hi))[:, None] * d, near])
     w = field.chart.weights(c + np.abs(x - c))
     face = np.argmax(w, axis=1)
-    a = O.blend_weights(w, face)
+    a = OB.blend_weights(w, face)
     inside = a.sum(axis=1) > 1.0
     assert 10 <= inside.sum() <= len(x) - 10, "need points in and out of the layers"
     ref = np.zeros_like(x)
@@ -461,7 +463,7 @@ def test_sx_twin_blends_like_the_numeric_paths(name):
         got = np.asarray(f(p)).ravel()
         assert np.max(np.abs(got - fld._sample1(p[None]).Qn[0])) <= PATH_TOL, f"fold {p}"
     w = fld.chart.weights(fld.chart.c + np.abs(x - fld.chart.c))
-    assert np.all(O.blend_weights(w, np.argmax(w, axis=1)).sum(axis=1) > 1.0)
+    assert np.all(OB.blend_weights(w, np.argmax(w, axis=1)).sum(axis=1) > 1.0)
     if fld.chart.kind == "box":  # also in a piece-break layer: both blends at once
         assert np.all(_piece_layer(fld, x))
     for p in x:

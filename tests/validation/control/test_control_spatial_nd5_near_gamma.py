@@ -17,7 +17,7 @@ helper-D report): worst step along a normal -6.6e-4 C per delta/120; angle(Q_n, 
 (the harmonic field legitimately bends from e_n at corners: 17 deg mean in the band interior
 for the BEM field itself); angle / (q_n/delta) <= 270 deg for q_n < 0.01 delta; Laplacian
 mean 0.43 / max 2.0 at 0.15-0.3 delta, 0.07 / 0.66 at 0.3-0.95 delta (distance field
-2.8 / 2.4). Before the one-sided level stencil (``_orthant_chart.level_start``) the angle
+2.8 / 2.4). Before the one-sided level stencil (``_orthant_blends.level_start``) the angle
 reached 87 deg at 0.1-0.2 delta and the Laplacian 3.6 at 0.15-0.3 delta.
 Closer than ~0.1 delta the interpolant's Laplacian is O(10) C/delta^2 (the first level
 interval carries the steep corner drop of the P0 field): not asserted.

@@ -195,7 +195,7 @@ def test_lean_core_equals_the_embedded_twin(exported):
     """The MX core (gathered entries) evaluated in Python with the tables as inputs against
     ``build_symbolic_controller`` (interpolants with the embedded tables)."""
     from vpf_sym.control._lean_export import lean_core
-    from vpf_sym.control._sx_spatial_nd import gather_tables
+    from vpf_sym.control._sx_nd_tables import gather_tables
 
     ctrl = exported[0]
     with gather_tables() as sink:
