@@ -78,12 +78,10 @@ def stencils(axes: list[Axis], ax: np.ndarray, u: np.ndarray, piece: np.ndarray 
     ``axes[ax]`` (piecewise cubic Lagrange, stencils inside one piece). ``piece`` (m,) in
     0..2 forces the piece (``u`` unclipped: that piece's end cubic continued past its break,
     for the piece-break blend of :mod:`~vpf_sym.control._band_seams`)."""
-    br = np.stack([a.breaks for a in axes])[ax]  # (m, 4)
     if piece is None:
+        br = np.stack([a.breaks for a in axes])[ax]  # (m, 4)
         u = np.clip(u, br[:, 0], br[:, 3])
-        k = (u >= br[:, 1]).astype(int) + (u >= br[:, 2]).astype(int)
-    else:
-        k = np.asarray(piece, dtype=int)
+    k = pieces(axes, ax, u) if piece is None else np.asarray(piece, dtype=int)
     pc = np.array([a.pieces for a in axes])[ax, k]  # (m, 4): start, spacing, cells, offset
     c, off = pc[:, 2].astype(int), pc[:, 3].astype(int)
     h = pc[:, 1]
@@ -103,6 +101,13 @@ def axis_lists(axis: Axis) -> tuple[list[float], list[int]]:
         br = (axis.breaks.tolist(), axis.cells.tolist())
         object.__setattr__(axis, "_br", br)
     return br
+
+
+def pieces(axes: list[Axis], ax: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Pieces 0..2 (m,) of ``u`` (m,) on axes ``axes[ax]`` (:func:`piece1` for arrays)."""
+    br = np.stack([a.breaks for a in axes])[ax]  # (m, 4)
+    uc = np.clip(u, br[:, 0], br[:, 3])
+    return (uc >= br[:, 1]).astype(int) + (uc >= br[:, 2]).astype(int)
 
 
 def piece1(axis: Axis, u: float) -> int:

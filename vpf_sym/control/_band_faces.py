@@ -30,7 +30,7 @@ import math
 
 import numpy as np
 
-from vpf_sym.control._band_chart import BoxChart, piece1, stencil1, stencils
+from vpf_sym.control._band_chart import BoxChart, piece1, pieces, stencil1, stencils
 from vpf_sym.control._band_seams import interp1, interp_st, piece_grad, piece_grad1
 
 FACE = 0.1  # box charts: half-width of the face-seam layer in sigma = (|v_k| - |v_l|) / |v|;
@@ -185,10 +185,7 @@ def _one_face(fld, x, q, e, s, ds_dq, k: int) -> np.ndarray:
     sts = []
     for t in (0, 1):
         ax = np.full(len(x), (k + 1 + t) % 3)
-        br = np.stack([ax_.breaks for ax_ in axes])[ax]
-        uc = np.clip(u[:, t], br[:, 0], br[:, 3])
-        piece = (uc >= br[:, 1]).astype(int) + (uc >= br[:, 2]).astype(int)
-        sts.append(stencils(axes, ax, u[:, t], piece))
+        sts.append(stencils(axes, ax, u[:, t], pieces(axes, ax, u[:, t])))
     der = interp_st(fld.F1, face, sts[0], sts[1], s)
     _, da, db, ds = der
     grad = (ds * ds_dq)[:, None] * e + da[:, None] * gu[:, 0] + db[:, None] * gu[:, 1]

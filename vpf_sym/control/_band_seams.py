@@ -47,7 +47,7 @@ import math
 
 import numpy as np
 
-from vpf_sym.control._band_chart import Axis, axis_lists, piece1, stencil1, stencils
+from vpf_sym.control._band_chart import Axis, axis_lists, piece1, pieces, stencil1, stencils
 from vpf_sym.control._grid import _weights, _weights1, switch, switch1
 
 PIECE = 0.05  # half-width of the piece-break layer in d / r (r = q_n + rho); 0: no blend
@@ -213,8 +213,7 @@ def piece_grad(F: np.ndarray, axes: list[Axis], L: float, lo: np.ndarray, hi: np
             continue
         j, br, xj, hiside, bk, d, tt = j[on], br[on], xj[on], hiside[on], bk[on], d[on], tt[on]
         a = tt * tt * (3.0 - 2.0 * tt)
-        uc = np.clip(u[rows[on], t], br[:, 0], br[:, 3])
-        arc = ((uc >= br[:, 1]).astype(int) + (uc >= br[:, 2]).astype(int)) != 1
+        arc = pieces(axes, j, u[rows[on], t]) != 1
         ko = np.where(arc, 1, np.where(hiside, 2, 0))
         aw = awi[on]
         uo = np.where(arc, xj, bk + L * np.arctan2(d, aw))
